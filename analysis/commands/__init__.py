@@ -1,0 +1,1 @@
+"""Subcommands of the ``bsrvh`` CLI: each module has ``register(subparsers)``."""

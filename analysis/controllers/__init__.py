@@ -1,0 +1,62 @@
+"""Controllers behind one interface.
+
+Every controller is a numba function with the common signature of :func:`control` and a
+``pack(cfg) -> cparams`` function. A controller is registered by a code in :data:`CONTROLLERS`
+and a branch in :func:`control`; see docs/user_guide.md ("Adding a controller").
+
+Common signature (units: m, rad, m/s)::
+
+    control(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse,
+            sin_psi_max, tan_delta_max, errs, stage) -> delta_cmd
+
+``j`` is the reference-point index of the last trailer; ``px, py, pth, ps, pk`` are the path
+arrays (x, y, theta, s, kappa). ``errs`` (3) and ``stage`` (5, N+1) receive diagnostics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from ..params import ConfigError
+from .bsrvh import bsrvh_law, pack_bsrvh
+
+__all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec"]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A registered controller: its name, dispatch code and parameter packer."""
+
+    name: str
+    code: int
+    pack: Callable[..., np.ndarray]
+    description: str
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "bsrvh": ControllerSpec("bsrvh", 0, pack_bsrvh, "BS-RVH, Eqs. (13)-(18)"),
+}
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """Look up a controller by name (case-insensitive; ``bs-rvh`` is accepted for ``bsrvh``)."""
+    key = name.lower().replace("-", "")
+    if key not in CONTROLLERS:
+        raise ConfigError(f"--controller {name!r}: unknown controller; choose one of {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[key]
+
+
+@njit(cache=True)
+def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
+            px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float,
+            L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,
+            stage: np.ndarray) -> float:
+    """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28)."""
+    if code == 0:
+        return bsrvh_law(cparams, state, pos, vel, px[j], py[j], pth[j], v0, L, reverse, sin_psi_max,
+                         tan_delta_max, errs, stage)
+    return np.nan

@@ -1,0 +1,84 @@
+"""Figures (matplotlib, Agg backend): trajectories over the reference path, hitch angles, steering.
+
+Imported lazily by ``plot()`` methods so that importing the package stays cheap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plot_run", "savefig"]
+
+BODY_COLOURS = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def savefig(fig, out_png: str) -> None:
+    """Save and close; the caller turns an OSError into a one-line CLI error."""
+    fig.savefig(out_png, dpi=130, bbox_inches="tight")
+    _plt().close(fig)
+
+
+def draw_trajectories(ax, res, label_prefix: str = "", bodies: str = "all") -> None:
+    """Reference path and every body's axle trajectory on ``ax`` (equal aspect, m)."""
+    p = res.setup.path
+    ax.plot(p.x, p.y, color="0.6", lw=3.0, alpha=0.6, label="reference", zorder=1)
+    pos = res.pos
+    N = res.setup.N
+    idx = range(N + 1) if bodies == "all" else [N]
+    for i in idx:
+        name = "tractor" if i == 0 else f"trailer {i}"
+        ax.plot(pos[:, i, 0], pos[:, i, 1], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=1.0,
+                label=f"{label_prefix}{name}", zorder=2)
+    ax.plot(pos[0, N, 0], pos[0, N, 1], "ko", ms=4)
+    ax.annotate("Start", (pos[0, N, 0], pos[0, N, 1]), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.plot(pos[-1, N, 0], pos[-1, N, 1], "ks", ms=4)
+    ax.annotate("End", (pos[-1, N, 0], pos[-1, N, 1]), textcoords="offset points", xytext=(4, -10), fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_run(res, out_png: str | None = None):
+    """One run: trajectories (left), hitch angles, steering and lateral error over time (right)."""
+    plt = _plt()
+    fig = plt.figure(figsize=(12, 6.5))
+    gs = fig.add_gridspec(3, 2, width_ratios=[1.25, 1.0])
+    ax = fig.add_subplot(gs[:, 0])
+    draw_trajectories(ax, res)
+    m = res.metrics
+    ax.set_title(f"{res.setup.controller.upper()} on {res.setup.path.name}, N = {res.setup.N}: {m.status}, "
+                 f"RMSE_y = {m.rmse_y_m:.4f} m, C = {m.completion_pct:.2f} %", fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    t = res.t
+    a1 = fig.add_subplot(gs[0, 1])
+    psi = np.degrees(res.psi)
+    for i in range(1, res.setup.N + 1):
+        a1.plot(t, psi[:, i], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=0.9, label=f"psi_{i}")
+    a1.set_ylabel("hitch angle [deg]")
+    a1.legend(fontsize=8, ncol=3)
+    a1.grid(True, alpha=0.3)
+    a2 = fig.add_subplot(gs[1, 1], sharex=a1)
+    a2.plot(t, np.degrees(res.delta_cmd), color="0.6", lw=0.7, label="delta_cmd")
+    a2.plot(t, np.degrees(res.delta), color="k", lw=0.9, label="delta (applied)")
+    a2.set_ylabel("steering [deg]")
+    a2.legend(fontsize=8)
+    a2.grid(True, alpha=0.3)
+    a3 = fig.add_subplot(gs[2, 1], sharex=a1)
+    a3.plot(t, res.e_y * 100.0, color="tab:orange", lw=0.9)
+    a3.set_ylabel("e_y [cm]")
+    a3.set_xlabel("t [s]")
+    a3.grid(True, alpha=0.3)
+    fig.tight_layout()
+    if out_png:
+        savefig(fig, out_png)
+    return fig

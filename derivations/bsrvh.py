@@ -1,0 +1,193 @@
+"""BS-RVH control law, Eqs. (13)-(18), and the common steering constraint, Eqs. (27)-(28), in sympy.
+
+Everything is built for any ``N`` on top of :func:`derivations.kinematics.derive_chain`: the
+velocities ``v_{i-1}`` and the *actual* heading rates ``theta_i'`` used by Eq. (17) are the derived
+ones, not re-typed. ``sat`` is ``Min(Max(z, a), b)`` (Eq. 27) and ``wrap`` is ``atan2(sin, cos)``
+(Eq. 1).
+
+Symbols (units): path point ``xr, yr`` (m) and tangent ``thr`` (rad, in the travel direction of the
+last trailer); gains ``K_ct`` (1/s), ``K_soft`` (m/s), ``K_head`` (1/s), ``K_psi1..N`` (1/s); limits
+``psi_max1..N`` and ``delta_max`` (rad), ``delta_rate_max`` (rad/s), time step ``dt`` (s).
+
+Examples
+--------
+>>> law = bsrvh_law(2)
+>>> [str(s) for s in law.gains]
+['K_ct', 'K_soft', 'K_head', 'K_psi1', 'K_psi2']
+>>> law.e_y
+(-x0 + xr - L1*cos(theta1) - L2*cos(theta2))*sin(thr) + (y0 - yr - L1*sin(theta1) - L2*sin(theta2))*cos(thr)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import sympy as sp
+
+from .kinematics import ChainKinematics, derive_chain, normal_unit
+
+__all__ = ["BSRVHLaw", "SteeringConstraint", "bsrvh_law", "sat", "steering_constraint", "wrap"]
+
+
+def sat(z: sp.Expr, a: sp.Expr, b: sp.Expr) -> sp.Expr:
+    """Eq. (27): ``min(max(z, a), b)``."""
+    return sp.Min(sp.Max(z, a, evaluate=False), b, evaluate=False)
+
+
+def wrap(a: sp.Expr) -> sp.Expr:
+    """Eq. (1): angle wrapped to ``[-pi, pi]`` as ``atan2(sin a, cos a)``."""
+    return sp.atan2(sp.sin(a), sp.cos(a))
+
+
+@dataclass(frozen=True)
+class BSRVHLaw:
+    """Symbolic BS-RVH law for ``N`` trailers.
+
+    Lists indexed by body/stage use Python indices equal to the paper's ``i``: ``theta_dot_d[i]``
+    is theta_{i,d}' for ``i = 0..N``; ``psi_d[i]``, ``z[i]``, ``z_bar[i]``, ``e_psi[i]`` and
+    ``d_sat[i]`` are defined for ``i = 1..N`` (index 0 holds ``None``).
+    """
+
+    kin: ChainKinematics
+    xr: sp.Symbol
+    yr: sp.Symbol
+    thr: sp.Symbol
+    K_ct: sp.Symbol
+    K_soft: sp.Symbol
+    K_head: sp.Symbol
+    K_psi: tuple
+    psi_max: tuple
+    delta_max: sp.Symbol
+    e_y: sp.Expr
+    beta: sp.Expr
+    e_theta: sp.Expr
+    e_h: sp.Expr
+    theta_dot_d: tuple
+    z: tuple
+    z_bar: tuple
+    psi_d: tuple
+    e_psi: tuple
+    d_sat: tuple
+    delta_cmd: sp.Expr
+
+    @property
+    def gains(self) -> tuple:
+        """``(K_ct, K_soft, K_head, K_psi1, ..., K_psiN)``."""
+        return (self.K_ct, self.K_soft, self.K_head, *self.K_psi[1:])
+
+    @property
+    def inputs(self) -> tuple:
+        """Arguments of the compiled law, in order: state, path point, v0, lengths, gains, limits."""
+        k = self.kin
+        return (*k.state, self.xr, self.yr, self.thr, k.v0, *k.L, *self.gains, *self.psi_max[1:], self.delta_max)
+
+
+@lru_cache(maxsize=None)
+def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
+    """Build Eqs. (13)-(18) for ``N`` trailers.
+
+    Parameters
+    ----------
+    N : int
+        Number of trailers, ``N >= 1``.
+    reverse : bool
+        Travel direction. In reverse the travel heading of the last trailer is
+        ``beta_N = wrap(theta_N + pi)`` (Eq. 14); forward it is ``theta_N``.
+
+    Returns
+    -------
+    BSRVHLaw
+
+    Examples
+    --------
+    >>> law = bsrvh_law(1)
+    >>> law.theta_dot_d[1]
+    K_head*atan2(sin(thr - atan2(sin(theta1 + pi), cos(theta1 + pi)) - atan(K_ct*(...)/(K_soft + Abs(v0)))), ...)
+    """
+    kin = derive_chain(N)
+    xr, yr, thr = sp.symbols("xr yr thr", real=True)
+    K_ct, K_soft, K_head = sp.symbols("K_ct K_soft K_head", positive=True)
+    K_psi = (None, *(sp.Symbol(f"K_psi{i}", positive=True) for i in range(1, N + 1)))
+    psi_max = (None, *(sp.Symbol(f"psi_max{i}", positive=True) for i in range(1, N + 1)))
+    delta_max = sp.Symbol("delta_max", positive=True)
+    v0 = kin.v0
+
+    # Eq. (13): signed lateral error of the last trailer at the reference point.
+    pN = kin.positions[N]
+    e_y = sp.expand(normal_unit(thr).dot(pN - sp.Matrix([xr, yr])))
+    # Eq. (14): travel heading and heading error.
+    beta = wrap(kin.theta[N] + sp.pi) if reverse else wrap(kin.theta[N])
+    e_theta = wrap(thr - beta)
+    # Eq. (15)-(16): corrected heading error and desired heading rate of body N.
+    e_h = wrap(e_theta - sp.atan(K_ct * e_y / (K_soft + sp.Abs(v0))))
+    thd = [None] * (N + 1)
+    thd[N] = K_head * e_h
+    z = [None] * (N + 1)
+    z_bar = [None] * (N + 1)
+    psi_d = [None] * (N + 1)
+    e_psi = [None] * (N + 1)
+    d_sat = [None] * (N + 1)
+    # Eq. (17), rear to front; Eqs. (24)-(26) for the saturation residual.
+    for i in range(N, 0, -1):
+        v_prev = kin.velocities[i - 1]
+        z[i] = kin.L[i] * thd[i] / v_prev
+        z_bar[i] = sat(z[i], -sp.sin(psi_max[i]), sp.sin(psi_max[i]))
+        psi_d[i] = sp.asin(z_bar[i])
+        e_psi[i] = wrap(psi_d[i] - kin.psi[i - 1])
+        thd[i - 1] = kin.heading_rates[i] + K_psi[i] * e_psi[i]
+        d_sat[i] = v_prev / kin.L[i] * (z[i] - z_bar[i])  # Eq. (26), right-hand form
+    # Eq. (18): invert the tractor kinematics under the steering-angle limit.
+    delta_cmd = sp.atan(sat(kin.L[0] * thd[0] / v0, -sp.tan(delta_max), sp.tan(delta_max)))
+    return BSRVHLaw(
+        kin=kin,
+        xr=xr,
+        yr=yr,
+        thr=thr,
+        K_ct=K_ct,
+        K_soft=K_soft,
+        K_head=K_head,
+        K_psi=K_psi,
+        psi_max=psi_max,
+        delta_max=delta_max,
+        e_y=e_y,
+        beta=beta,
+        e_theta=e_theta,
+        e_h=e_h,
+        theta_dot_d=tuple(thd),
+        z=tuple(z),
+        z_bar=tuple(z_bar),
+        psi_d=tuple(psi_d),
+        e_psi=tuple(e_psi),
+        d_sat=tuple(d_sat),
+        delta_cmd=delta_cmd,
+    )
+
+
+@dataclass(frozen=True)
+class SteeringConstraint:
+    """Eq. (28): angle limit, then rate limit relative to the previous applied angle (rad)."""
+
+    delta_cmd: sp.Symbol
+    delta_prev: sp.Symbol
+    delta_max: sp.Symbol
+    delta_rate_max: sp.Symbol
+    dt: sp.Symbol
+    delta_lim: sp.Expr
+    delta: sp.Expr
+
+
+def steering_constraint() -> SteeringConstraint:
+    """Build the common steering constraint of Eqs. (27)-(28).
+
+    Examples
+    --------
+    >>> sc = steering_constraint()
+    >>> float(sc.delta.subs({sc.delta_cmd: 1.0, sc.delta_prev: 0.0, sc.delta_max: 0.6,
+    ...                      sc.delta_rate_max: 2.0, sc.dt: 0.02}))
+    0.04
+    """
+    dc, dp, dm, drm, dt = sp.symbols("delta_cmd delta_prev delta_max delta_rate_max dt", real=True)
+    delta_lim = sat(dc, -dm, dm)
+    delta = dp + sat(delta_lim - dp, -drm * dt, drm * dt)
+    return SteeringConstraint(dc, dp, dm, drm, dt, delta_lim, delta)
