@@ -1,0 +1,31 @@
+"""bsrvh numeric analysis package.
+
+numba's on-disk cache does not notice when a *called* compiled function changes in another file,
+so a stale cache could silently run old code. The cache directory is therefore keyed on a hash
+of every source file under ``analysis/`` that holds compiled code: any change to any of them
+starts a fresh cache. This must run before numba is imported, hence here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+__version__ = "0.1.0"
+
+
+def _numba_cache_dir() -> str:
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(__version__.encode())
+    for f in sorted(here.rglob("*.py")):
+        text = f.read_bytes()
+        if b"njit" in text:
+            h.update(f.relative_to(here).as_posix().encode())
+            h.update(text)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "bsrvh", "numba", h.hexdigest()[:16])
+
+
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
