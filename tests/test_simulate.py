@@ -1,0 +1,111 @@
+"""Reference simulator: Table 2's BS-RVH rows, termination rules, batch = single run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analysis.paper import TABLE2
+from analysis.params import ConfigError
+from analysis.paths import builtin_path
+from analysis.simulate import default_initial_state, make_setup, simulate, simulate_batch
+
+# Issue #2 tolerances: RMSE_y within +-30 % of Table 2, |psi_i|max within +-2 deg.
+RMSE_REL_TOL = 0.30
+PSI_ABS_TOL_DEG = 2.0
+
+
+@pytest.mark.parametrize("path_name", ["s-curve", "circular", "figure-eight"])
+def test_table2_bsrvh_rows(cfg2, path_name):
+    res = simulate(cfg2, builtin_path(path_name, cfg2.run.path_ds_m))
+    m = res.metrics
+    paper = TABLE2[("bsrvh", path_name)]
+    assert m.status == "completed" and not m.jackknife
+    assert m.completion_pct >= cfg2.run.c_succ_pct
+    assert abs(m.rmse_y_m / paper["rmse_y_m"] - 1.0) <= RMSE_REL_TOL, m.rmse_y_m
+    for ours, theirs in zip(m.psi_max_deg, paper["psi_max_deg"]):
+        assert abs(ours - theirs) <= PSI_ABS_TOL_DEG, (m.psi_max_deg, paper["psi_max_deg"])
+    # Section 4.3: the desired hitch-angle saturation is never active, so Eq. (26) is exactly zero
+    assert max(m.saturation_residual_max) == 0.0
+
+
+def test_straight_path_is_exact(cfg2):
+    m = simulate(cfg2, builtin_path("straight", cfg2.run.path_ds_m)).metrics
+    assert m.status == "completed"
+    assert m.rmse_y_m < 1e-3
+    assert max(m.psi_max_deg) < 1e-6
+
+
+def test_rigid_lengths_exact_every_step(cfg2):
+    res = simulate(cfg2, builtin_path("s-curve", cfg2.run.path_ds_m))
+    pos = res.pos
+    for i, L in enumerate(cfg2.vehicle.L_m, start=1):
+        d = np.hypot(*(pos[:, i - 1] - pos[:, i]).T)
+        assert np.max(np.abs(d - L)) < 1e-12
+
+
+def test_steering_limits_respected(cfg2):
+    res = simulate(cfg2, builtin_path("circular", cfg2.run.path_ds_m))
+    dmax = math.radians(cfg2.limits.delta_max_deg)
+    rate = math.radians(cfg2.limits.delta_rate_max_deg_s) * cfg2.run.dt_s
+    assert np.max(np.abs(res.delta)) <= dmax + 1e-15
+    assert np.max(np.abs(np.diff(res.delta))) <= rate * (1 + 1e-12)
+
+
+def test_jackknife_detected_and_not_stored(cfg2):
+    """A large initial hitch angle in reverse jackknifes; the crossing sample is not stored."""
+    path = builtin_path("straight", cfg2.run.path_ds_m)
+    setup = make_setup(cfg2, path)
+    s0 = default_initial_state(setup)
+    s0[3] -= math.radians(60.0)  # bend joint 1 (psi_1 = theta_0 - theta_1 = +60 deg)
+    s0[4] -= math.radians(60.0)
+    weak = cfg2.with_overrides({"bsrvh": {"K_psi": [0.05, 0.05]}})
+    res = simulate(weak, path, initial_state=s0)
+    assert res.metrics.status == "jackknife"
+    assert max(res.metrics.psi_max_deg) < cfg2.limits.psi_jackknife_deg
+
+
+def test_timeout(cfg2):
+    short = cfg2.with_overrides({"run": {"t_max_s": 5.0}})
+    m = simulate(short, builtin_path("straight", cfg2.run.path_ds_m)).metrics
+    assert m.status == "timeout"
+    assert m.duration_s == pytest.approx(5.0 + cfg2.run.dt_s, abs=1e-9)
+
+
+def test_batch_matches_single_runs(cfg2):
+    path = builtin_path("s-curve", cfg2.run.path_ds_m)
+    setup = make_setup(cfg2, path)
+    base = default_initial_state(setup)
+    rng = np.random.default_rng(3)
+    states = np.repeat(base[None, :], 4, axis=0)
+    states[:, 1] += rng.uniform(-0.3, 0.3, 4)  # lateral shift of the whole chain
+    batch = simulate_batch(cfg2, path, states)
+    for b in range(4):
+        m = simulate(cfg2, path, initial_state=states[b]).metrics
+        assert batch.status_names[b] == m.status
+        assert batch.steps[b] == m.steps
+        assert batch.rmse_y_m[b] == pytest.approx(m.rmse_y_m, rel=1e-12)
+        np.testing.assert_allclose(batch.psi_max_deg[b], m.psi_max_deg, rtol=1e-12)
+        assert batch.completion_pct[b] == pytest.approx(m.completion_pct, rel=1e-12)
+
+
+def test_gain_batch(cfg2):
+    """One row of controller parameters per run (a gain sweep)."""
+    path = builtin_path("circular", cfg2.run.path_ds_m)
+    cp = np.array([[1.0, 0.5, 1.0, 2.0, 1.0], [1.0, 0.5, 1.0, 2.0, 1.5]])
+    batch = simulate_batch(cfg2, path, cparams=cp)
+    m0 = simulate(cfg2, path).metrics
+    assert batch.rmse_y_m[0] == pytest.approx(m0.rmse_y_m, rel=1e-12)
+    assert batch.rmse_y_m[1] != pytest.approx(m0.rmse_y_m, rel=1e-6)
+
+
+def test_bad_initial_state(cfg2):
+    path = builtin_path("straight", cfg2.run.path_ds_m)
+    with pytest.raises(ConfigError, match="N \\+ 3 = 5"):
+        simulate(cfg2, path, initial_state=np.zeros(3))
+    with pytest.raises(ConfigError, match="finite"):
+        simulate(cfg2, path, initial_state=np.array([0, 0, np.nan, 0, 0]))
+    with pytest.raises(ConfigError, match="delta0"):
+        simulate(cfg2, path, delta0=2.0)
