@@ -109,13 +109,14 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
     worst = dict.fromkeys(names, 0.0)
     pos = np.empty((N + 1, 2))
     vel = np.empty(N + 1)
+    trig = np.empty((N + 1, 2))
     errs = np.empty(3)
     stage = np.empty((5, N + 1))
     for k in range(n_states):
         st, L, v0 = inp["state"][k], inp["L"][k], float(inp["v0"][k])
         g, pm, dm = inp["gains"][k], inp["psi_max"][k], float(inp["delta_max"][k])
         sym = ref(*st, inp["xr"][k], inp["yr"][k], inp["thr"][k], v0, *L, *g, *pm, dm)
-        chain_geometry(st, L, v0, pos, vel)
+        chain_geometry(st, L, v0, pos, vel, trig)
         cmd = law(g, st, pos, vel, float(inp["xr"][k]), float(inp["yr"][k]), float(inp["thr"][k]), v0, L, True,
                   np.concatenate([[0.0], np.sin(pm)]), math.tan(dm), errs, stage)
         num = [errs[0], errs[1], errs[2], cmd, *stage[0]]
@@ -145,12 +146,13 @@ def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02
     worst = 0.0
     pos = np.empty((N + 1, 2))
     vel = np.empty(N + 1)
+    trig = np.empty((N + 1, 2))
     out = np.empty(N + 3)
     for k in range(n_states):
         st, L, v0 = inp["state"][k], inp["L"][k], float(inp["v0"][k])
         delta = float(rng.uniform(-1.0, 1.0))
-        chain_geometry(st, L, v0, pos, vel)
-        euler_step(st, L, v0, delta, dt, vel, out)
+        chain_geometry(st, L, v0, pos, vel, trig)
+        euler_step(st, L, v0, delta, dt, vel, trig, out)
         ref = st + dt * np.array(f(*st, v0, delta, *L))
         worst = max(worst, float(np.max(np.abs(ref - out) / np.maximum(1.0, np.abs(ref)))))
     return AgreementReport(N=N, n_states=n_states, seed=seed, per_quantity={"euler_step": worst})

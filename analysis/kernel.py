@@ -16,8 +16,8 @@ cached on disk (``cache=True``) so only the first call ever pays the JIT.
 Examples
 --------
 >>> import numpy as np
->>> pos = np.zeros((3, 2)); vel = np.zeros(3)
->>> chain_geometry(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), np.array([2.65, 2.5, 2.5]), -0.4, pos, vel)
+>>> pos = np.zeros((3, 2)); vel = np.zeros(3); trig = np.zeros((3, 2))
+>>> chain_geometry(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), np.array([2.65, 2.5, 2.5]), -0.4, pos, vel, trig)
 >>> pos[2].tolist(), vel.tolist()
 ([-5.0, 0.0], [-0.4, -0.4, -0.4])
 """
@@ -29,40 +29,70 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_geometry", "euler_step", "nearest_in_window", "wrap", "hitch_angles", "heading_rates"]
+__all__ = ["chain_geometry", "cos_psi", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
+           "nearest_in_window_bruteforce", "sin_psi", "wrap"]
 
 
-@njit(cache=True, fastmath=False)
-def wrap(a: float) -> float:
-    """Eq. (1): ``atan2(sin a, cos a)``, rad."""
-    return math.atan2(math.sin(a), math.cos(a))
+TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
-def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray) -> None:
-    """Axle positions ``pos[i] = (x_i, y_i)`` (m) and signed velocities ``vel[i] = v_i`` (m/s), in place.
+def wrap(a: float) -> float:
+    """Eq. (1), angle wrapped to [-pi, pi], rad.
 
-    ``p_i = p_{i-1} - L_i (cos theta_i, sin theta_i)``; ``v_i = v_{i-1} cos(theta_{i-1} - theta_i)``.
+    Equal to ``atan2(sin a, cos a)`` within a few ulp (tests/test_kernel.py) but without three
+    transcendental calls: inside [-pi, pi] the angle is returned as is, otherwise shifted by 2 pi k.
+    """
+    if -math.pi <= a <= math.pi:
+        return a
+    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
+
+
+@njit(cache=True)
+def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray,
+                   trig: np.ndarray) -> None:
+    """Axle positions, velocities and heading trigonometry of every body, in place.
+
+    ``pos[i] = (x_i, y_i)`` m with ``p_i = p_{i-1} - L_i (cos theta_i, sin theta_i)``;
+    ``vel[i] = v_i`` m/s with ``v_i = v_{i-1} cos psi_i``; ``trig[i] = (cos theta_i, sin theta_i)``.
+    ``cos psi_i`` is formed from the products of the heading trigonometry (no extra calls).
     """
     n = L.shape[0] - 1
     pos[0, 0] = state[0]
     pos[0, 1] = state[1]
     vel[0] = v0
+    trig[0, 0] = math.cos(state[2])
+    trig[0, 1] = math.sin(state[2])
     for i in range(1, n + 1):
-        th = state[2 + i]
-        pos[i, 0] = pos[i - 1, 0] - L[i] * math.cos(th)
-        pos[i, 1] = pos[i - 1, 1] - L[i] * math.sin(th)
-        vel[i] = vel[i - 1] * math.cos(state[1 + i] - th)
+        c = math.cos(state[2 + i])
+        s = math.sin(state[2 + i])
+        trig[i, 0] = c
+        trig[i, 1] = s
+        pos[i, 0] = pos[i - 1, 0] - L[i] * c
+        pos[i, 1] = pos[i - 1, 1] - L[i] * s
+        vel[i] = vel[i - 1] * (trig[i - 1, 0] * c + trig[i - 1, 1] * s)  # cos(theta_{i-1} - theta_i)
 
 
 @njit(cache=True)
-def heading_rates(state: np.ndarray, L: np.ndarray, v0: float, delta: float, vel: np.ndarray,
+def sin_psi(trig: np.ndarray, i: int) -> float:
+    """``sin psi_i = sin(theta_{i-1} - theta_i)`` from the heading trigonometry."""
+    return trig[i - 1, 1] * trig[i, 0] - trig[i - 1, 0] * trig[i, 1]
+
+
+@njit(cache=True)
+def cos_psi(trig: np.ndarray, i: int) -> float:
+    """``cos psi_i = cos(theta_{i-1} - theta_i)`` from the heading trigonometry."""
+    return trig[i - 1, 0] * trig[i, 0] + trig[i - 1, 1] * trig[i, 1]
+
+
+@njit(cache=True)
+def heading_rates(L: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig: np.ndarray,
                   out: np.ndarray) -> None:
-    """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place; ``vel`` from geometry."""
+    """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place."""
     n = L.shape[0] - 1
     out[0] = v0 / L[0] * math.tan(delta)
     for i in range(1, n + 1):
-        out[i] = vel[i - 1] / L[i] * math.sin(state[1 + i] - state[2 + i])
+        out[i] = vel[i - 1] / L[i] * sin_psi(trig, i)
 
 
 @njit(cache=True)
@@ -76,38 +106,68 @@ def hitch_angles(state: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True)
 def euler_step(state: np.ndarray, L: np.ndarray, v0: float, delta: float, dt: float, vel: np.ndarray,
-               out: np.ndarray) -> None:
-    """One explicit-Euler step of Section 3.2: tractor position and all headings, in place into ``out``.
+               trig: np.ndarray, out: np.ndarray) -> None:
+    """One explicit-Euler step of Section 3.2: tractor position and all headings, into ``out``.
 
-    ``vel`` must hold the chain velocities of ``state`` (from :func:`chain_geometry`).
+    ``vel`` and ``trig`` must come from :func:`chain_geometry` of ``state``.
     """
     n = L.shape[0] - 1
-    th0 = state[2]
-    out[0] = state[0] + dt * v0 * math.cos(th0)
-    out[1] = state[1] + dt * v0 * math.sin(th0)
-    out[2] = th0 + dt * v0 / L[0] * math.tan(delta)
+    out[0] = state[0] + dt * v0 * trig[0, 0]
+    out[1] = state[1] + dt * v0 * trig[0, 1]
+    out[2] = state[2] + dt * v0 / L[0] * math.tan(delta)
     for i in range(1, n + 1):
-        out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * math.sin(state[1 + i] - state[2 + i])
+        out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * sin_psi(trig, i)
 
 
 @njit(cache=True)
-def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int, window: int) -> int:
+def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int, window: int,
+                      step_max: float) -> int:
     """Reference-point rule: the nearest path point among ``j_prev .. j_prev + window`` (monotone).
 
-    Because the search never looks backwards and only ``window`` points ahead, the index cannot jump
-    to another part of a self-crossing path (the figure-eight) as long as ``window * ds`` is shorter
-    than the path length between the two passes of the crossing.
+    Ties go to the lowest index. Because the search never looks backwards and only ``window``
+    points ahead, the index cannot jump to another part of a self-crossing path (the figure-eight)
+    as long as ``window`` points span less arc than the two passes of the crossing are apart.
+
+    The search is *exactly* the brute-force minimum, but skips points that cannot win: if point
+    ``j`` is at distance ``d_j`` and the best so far is ``d*``, every point ``k`` with
+    ``(k - j) step_max <= d_j - d*`` satisfies ``d_k >= d_j - |p_k - p_j| >= d*`` (triangle
+    inequality, ``step_max`` the longest chord between consecutive points), so it is skipped.
     """
     n = xs.shape[0]
     hi = min(n - 1, j_prev + window)
     best = j_prev
     dx = xs[j_prev] - px
     dy = ys[j_prev] - py
-    bestd = dx * dx + dy * dy
+    bestd = math.sqrt(dx * dx + dy * dy)
+    j = j_prev + 1
+    while j <= hi:
+        dx = xs[j] - px
+        dy = ys[j] - py
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < bestd:
+            bestd = d
+            best = j
+            j += 1
+        else:
+            gap = d - bestd - 1e-12 * (1.0 + d)  # margin against rounding in the bound
+            j += 1 + (int(gap / step_max) if gap > 0.0 else 0)
+    return best
+
+
+@njit(cache=True)
+def nearest_in_window_bruteforce(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int,
+                                 window: int) -> int:
+    """The reference definition of :func:`nearest_in_window` (every point evaluated)."""
+    n = xs.shape[0]
+    hi = min(n - 1, j_prev + window)
+    best = j_prev
+    dx = xs[j_prev] - px
+    dy = ys[j_prev] - py
+    bestd = math.sqrt(dx * dx + dy * dy)
     for j in range(j_prev + 1, hi + 1):
         dx = xs[j] - px
         dy = ys[j] - py
-        d = dx * dx + dy * dy
+        d = math.sqrt(dx * dx + dy * dy)
         if d < bestd:
             bestd = d
             best = j

@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import control, controller_spec
-from .kernel import chain_geometry, euler_step, nearest_in_window, wrap
+from .kernel import chain_geometry, cos_psi, euler_step, nearest_in_window, sin_psi
 from .metrics import STATUS_NAMES, RunMetrics, metrics_from_series
 from .params import Config, ConfigError
 from .paths import ReferencePath
@@ -61,6 +61,7 @@ class SimSetup:
     delta_max: float
     delta_rate_max: float
     psi_jk: float
+    step_max: float  # longest chord between consecutive path points, m (exact pruning bound)
     c_succ: float
     t_max: float
     window: int
@@ -82,6 +83,7 @@ def make_setup(cfg: Config, path: ReferencePath, controller: str = "bsrvh") -> S
         sin_psi_max=np.array([0.0, *np.sin(np.radians(lim.psi_cmd_max_deg))]),
         tan_delta_max=math.tan(math.radians(lim.delta_max_deg)), delta_max=math.radians(lim.delta_max_deg),
         delta_rate_max=math.radians(lim.delta_rate_max_deg_s), psi_jk=math.radians(lim.psi_jackknife_deg),
+        step_max=float(np.max(np.hypot(np.diff(path.x), np.diff(path.y)))),
         c_succ=float(cfg.run.c_succ_pct), t_max=float(t_max), window=int(cfg.run.window_points),
     )
 
@@ -108,28 +110,48 @@ def _steer(delta_cmd: float, delta_prev: float, delta_max: float, rate_dt: float
 
 
 @njit(cache=True)
+def _jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
+    """Any ``|psi_i| >= psi_jk``, tested as ``cos psi_i <= cos psi_jk`` (equivalent on [0, pi])."""
+    for i in range(1, trig.shape[0]):
+        if cos_psi(trig, i) <= cos_jk:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, window,
+            step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage):
+    """Steps 2-3 of the module docstring for a state whose geometry is already in pos/vel/trig."""
+    n = L.shape[0] - 1
+    j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
+    cmd = control(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, sin_psi_max, tan_dmax,
+                  errs, stage)
+    return j, cmd, _steer(cmd, delta_prev, dmax, drate * dt)
+
+
+@njit(cache=True)
 def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
-                  psi_jk, c_succ, t_max, window, px, py, pth, ps, pk,
+                  cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
                   rec_state, rec_cmd, rec_delta, rec_err, rec_stage, rec_j, rec_vel):
     n = L.shape[0] - 1
     state = state0.copy()
     nxt = np.empty_like(state)
     pos = np.empty((n + 1, 2))
     vel = np.empty(n + 1)
+    trig = np.empty((n + 1, 2))
     errs = np.zeros(3)
     stage = np.zeros((5, n + 1))
     j = 0
     delta_prev = delta0
-    status = 0
     k = 0
     kmax = rec_cmd.shape[0]
     s_end = ps[ps.shape[0] - 1]
     while True:
-        chain_geometry(state, L, v0, pos, vel)
-        j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window)
-        cmd = control(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, sin_psi_max,
-                      tan_dmax, errs, stage)
-        delta = _steer(cmd, delta_prev, dmax, drate * dt)
+        chain_geometry(state, L, v0, pos, vel, trig)
+        if k > 0 and _jackknifed(trig, cos_jk):
+            return k, 2  # the crossing state is not stored
+        j, cmd, delta = _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax,
+                                dmax, drate, window, step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage)
         rec_state[k, :] = state
         rec_cmd[k] = cmd
         rec_delta[k] = delta
@@ -139,27 +161,17 @@ def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max
         rec_vel[k, :] = vel
         k += 1
         if ps[j] / s_end * 100.0 >= c_succ:
-            status = 1
-            break
+            return k, 1
         if (k - 1) * dt >= t_max or k >= kmax or not math.isfinite(cmd):
-            status = 3
-            break
-        euler_step(state, L, v0, delta, dt, vel, nxt)
-        jk = False
-        for i in range(1, n + 1):
-            if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
-                jk = True
-        if jk:
-            status = 2
-            break
+            return k, 3
+        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
         state[:] = nxt
         delta_prev = delta
-    return k, status
 
 
 @njit(cache=True, parallel=True)
 def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
-               psi_jk, c_succ, t_max, window, px, py, pth, ps, pk,
+               cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
                out_status, out_steps, out_sum_ey2, out_psi_max, out_dsat_max, out_j, out_state, out_delta):
     """Metrics-only runs; row ``b`` of ``states0``/``cparams`` is run ``b`` (``cparams`` may have 1 row)."""
     n = L.shape[0] - 1
@@ -172,9 +184,12 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
         nxt = np.empty_like(state)
         pos = np.empty((n + 1, 2))
         vel = np.empty(n + 1)
+        trig = np.empty((n + 1, 2))
         errs = np.zeros(3)
         stage = np.zeros((5, n + 1))
-        psi_max = np.zeros(n + 1)
+        # max |psi_i| is tracked as the (cos, sin) pair with the smallest cos: exact, no atan2 per step
+        c_min = np.full(n + 1, 2.0)
+        s_at = np.zeros(n + 1)
         dsat_max = np.zeros(n + 1)
         j = 0
         delta_prev = deltas0[b]
@@ -182,16 +197,18 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
         k = 0
         sum_ey2 = 0.0
         while True:
-            chain_geometry(state, L, v0, pos, vel)
-            j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window)
-            cmd = control(code, cp, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, sin_psi_max,
-                          tan_dmax, errs, stage)
-            delta = _steer(cmd, delta_prev, dmax, drate * dt)
+            chain_geometry(state, L, v0, pos, vel, trig)
+            if k > 0 and _jackknifed(trig, cos_jk):
+                status = 2
+                break
+            j, cmd, delta = _sample(state, delta_prev, j, code, cp, L, v0, dt, reverse, sin_psi_max, tan_dmax,
+                                    dmax, drate, window, step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage)
             sum_ey2 += errs[0] * errs[0]
             for i in range(1, n + 1):
-                a = abs(wrap(state[1 + i] - state[2 + i]))
-                if a > psi_max[i]:
-                    psi_max[i] = a
+                c = cos_psi(trig, i)
+                if c < c_min[i]:
+                    c_min[i] = c
+                    s_at[i] = sin_psi(trig, i)
                 d = abs(stage[3, i])
                 if d > dsat_max[i]:
                     dsat_max[i] = d
@@ -202,20 +219,14 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
             if (k - 1) * dt >= t_max or k >= kmax or not math.isfinite(cmd):
                 status = 3
                 break
-            euler_step(state, L, v0, delta, dt, vel, nxt)
-            jk = False
-            for i in range(1, n + 1):
-                if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
-                    jk = True
-            if jk:
-                status = 2
-                break
+            euler_step(state, L, v0, delta, dt, vel, trig, nxt)
             state[:] = nxt
             delta_prev = delta
         out_status[b] = status
         out_steps[b] = k
         out_sum_ey2[b] = sum_ey2
-        out_psi_max[b, :] = psi_max[1:]
+        for i in range(1, n + 1):
+            out_psi_max[b, i - 1] = math.atan2(abs(s_at[i]), c_min[i])
         out_dsat_max[b, :] = dsat_max[1:]
         out_j[b] = j
         out_state[b, :] = state
@@ -297,7 +308,7 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
         Steering angle applied before the first step, rad.
     """
     setup = make_setup(cfg, path, controller)
-    s0 = default_initial_state(setup) if initial_state is None else _check_state(initial_state, setup.N)
+    s0 = default_initial_state(setup) if initial_state is None else _check_state(initial_state, setup)
     if not math.isfinite(delta0) or abs(delta0) > setup.delta_max:
         raise ConfigError(f"delta0 = {delta0!r}: must be finite, within +-delta_max = {math.degrees(setup.delta_max):g} deg")
     n = setup.N
@@ -312,8 +323,8 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
     p = setup.path
     k, status = _run_recorded(s0, float(delta0), setup.code, setup.cparams, setup.L, setup.v0, setup.dt,
                               setup.reverse, setup.sin_psi_max, setup.tan_delta_max, setup.delta_max,
-                              setup.delta_rate_max, setup.psi_jk, setup.c_succ, setup.t_max, setup.window,
-                              p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
+                              setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ, setup.t_max,
+                              setup.window, setup.step_max, p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
                               rec_j, rec_vel)
     st = rec_stage[:k]
     res = dict(
@@ -327,13 +338,22 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
     return SimResult(metrics=metrics, **res)
 
 
-def _check_state(s: np.ndarray, N: int) -> np.ndarray:
+def _check_state(s: np.ndarray, setup: SimSetup) -> np.ndarray:
+    N = setup.N
     a = np.asarray(s, dtype=np.float64)
     if a.shape != (N + 3,):
         raise ConfigError(f"initial_state: must have N + 3 = {N + 3} entries [x0, y0, theta_0..theta_N], got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ConfigError("initial_state: every entry must be finite (m, rad)")
+    _check_states(a[None, :], setup, "initial_state")
     return a
+
+
+def _check_states(a: np.ndarray, setup: SimSetup, name: str) -> None:
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: every entry must be finite (m, rad)")
+    dpsi = a[:, 2:-1] - a[:, 3:]
+    psi = np.abs(np.arctan2(np.sin(dpsi), np.cos(dpsi)))
+    if np.any(psi >= setup.psi_jk):
+        raise ConfigError(f"{name}: hitch angles must be within +-psi_jk = {math.degrees(setup.psi_jk):g} deg")
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,8 +403,9 @@ def simulate_batch(cfg: Config, path: ReferencePath, initial_states: np.ndarray 
         states = np.repeat(default_initial_state(setup)[None, :], cp.shape[0], axis=0)
     else:
         states = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
-        if states.shape[1] != setup.N + 3 or not np.all(np.isfinite(states)):
-            raise ConfigError(f"initial_states: must be finite with N + 3 = {setup.N + 3} columns")
+        if states.shape[1] != setup.N + 3:
+            raise ConfigError(f"initial_states: must have N + 3 = {setup.N + 3} columns")
+        _check_states(states, setup, "initial_states")
     B = states.shape[0]
     if cp.shape[0] not in (1, B):
         raise ConfigError(f"cparams: has {cp.shape[0]} rows; need 1 or one per initial state ({B})")
@@ -400,8 +421,8 @@ def simulate_batch(cfg: Config, path: ReferencePath, initial_states: np.ndarray 
     out_delta = np.empty(B)
     p = setup.path
     _run_batch(states, d0, setup.code, cp, setup.L, setup.v0, setup.dt, setup.reverse, setup.sin_psi_max,
-               setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk, setup.c_succ, setup.t_max,
-               setup.window, p.x, p.y, p.theta, p.s, p.kappa, out_status, out_steps, out_sum, out_psi, out_dsat,
+               setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ,
+               setup.t_max, setup.window, setup.step_max, p.x, p.y, p.theta, p.s, p.kappa, out_status, out_steps, out_sum, out_psi, out_dsat,
                out_j, out_state, out_delta)
     return BatchResult(setup=setup, status=out_status, steps=out_steps, rmse_y_m=np.sqrt(out_sum / out_steps),
                        psi_max_deg=np.degrees(out_psi), completion_pct=p.s[out_j] / p.length * 100.0,

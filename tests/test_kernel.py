@@ -79,3 +79,38 @@ def test_agreement_check_can_fail():
     assert rep.max_abs_diff > 1e-3
     assert rep.per_quantity["e_y"] < TOL  # the shared part still agrees
     assert rep.per_quantity["theta_dot_d0"] > 1e-3
+
+
+def test_fast_wrap_matches_atan2_definition():
+    rng = np.random.default_rng(11)
+    a = np.concatenate([rng.uniform(-60.0, 60.0, 20000), [math.pi, -math.pi, 3 * math.pi / 2, 0.0]])
+    ref = np.arctan2(np.sin(a), np.cos(a))
+    got = np.array([wrap(x) for x in a])
+    diff = np.abs(np.arctan2(np.sin(got - ref), np.cos(got - ref)))  # +-pi are the same angle
+    assert diff.max() < 1e-13
+    assert np.all(np.abs(got) <= math.pi)
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from analysis.kernel import nearest_in_window, nearest_in_window_bruteforce  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), window=st.integers(2, 400), offset=st.floats(0.0, 5.0),
+       along=st.integers(0, 300))
+def test_pruned_nearest_point_is_exactly_bruteforce(seed, window, offset, along):
+    """The pruned search returns the same index as evaluating every point in the window."""
+    rng = np.random.default_rng(seed)
+    n = 800
+    steps = rng.uniform(0.002, 0.05, n)  # non-uniform spacing
+    heading = np.cumsum(rng.normal(0.0, 0.05, n))
+    xs = np.cumsum(steps * np.cos(heading))
+    ys = np.cumsum(steps * np.sin(heading))
+    step_max = float(np.max(np.hypot(np.diff(xs), np.diff(ys))))
+    j_prev = int(rng.integers(0, n - 1))
+    k = min(n - 1, j_prev + along)
+    px = xs[k] + offset * rng.normal()
+    py = ys[k] + offset * rng.normal()
+    assert nearest_in_window(px, py, xs, ys, j_prev, window, step_max) == nearest_in_window_bruteforce(
+        px, py, xs, ys, j_prev, window)

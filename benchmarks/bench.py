@@ -1,0 +1,106 @@
+"""Simulator benchmarks (not tests): cost per step, batched throughput, CLI wall times, peak memory.
+
+Run ``.venv/bin/python benchmarks/bench.py [--json] [--quick]``. Targets on the 2-core machine
+(issue #5): single run <= 1 us/step; batch >= 1e7 initial-state-steps/s; ``bsrvh reproduce``
+<= 5 s wall including start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from analysis.params import load_config  # noqa: E402
+from analysis.paths import builtin_path  # noqa: E402
+from analysis.simulate import default_initial_state, make_setup, simulate, simulate_batch  # noqa: E402
+
+
+def _best_of(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def single_run_ns_per_step(repeat: int = 5) -> dict:
+    cfg = load_config()
+    path = builtin_path("figure-eight", cfg.run.path_ds_m)
+    res = simulate(cfg, path)  # warm-up (JIT or cache load)
+    steps = res.metrics.steps
+    wall = _best_of(lambda: simulate(cfg, path), repeat)
+    return dict(name="single run (BS-RVH, N=2, figure-eight)", steps=steps, wall_s=wall, ns_per_step=wall / steps * 1e9)
+
+
+def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int = 2) -> dict:
+    cfg = load_config().with_overrides({"run": {"t_max_s": t_sim}})
+    path = builtin_path("straight", cfg.run.path_ds_m)
+    setup = make_setup(cfg, path)
+    rng = np.random.default_rng(0)
+    states = np.repeat(default_initial_state(setup)[None, :], n_states, axis=0)
+    states[:, 1] += rng.uniform(-0.5, 0.5, n_states)
+    simulate_batch(cfg, path, states[:4])  # warm-up
+    out = {}
+
+    def run():
+        out["b"] = simulate_batch(cfg, path, states)
+
+    wall = _best_of(run, repeat)
+    total = int(out["b"].steps.sum())
+    return dict(name=f"batch ({n_states} states, straight, {t_sim:g} s)", state_steps=total, wall_s=wall,
+                state_steps_per_s=total / wall)
+
+
+def cli_wall(args: list[str], repeat: int = 3) -> dict:
+    exe = shutil.which("bsrvh") or os.path.join(os.path.dirname(sys.executable), "bsrvh")
+    if not os.path.exists(exe):
+        return dict(name="bsrvh " + " ".join(args), wall_s=None, note="bsrvh not installed")
+    walls = []
+    rss = 0
+    for _ in range(repeat):
+        t = time.perf_counter()
+        proc = subprocess.run([exe, *args], capture_output=True, text=True)
+        walls.append(time.perf_counter() - t)
+        rss = max(rss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+        if proc.returncode != 0:
+            return dict(name="bsrvh " + " ".join(args), wall_s=None, note=f"exit {proc.returncode}: "
+                        + (proc.stderr.strip().splitlines() or [""])[-1])
+    return dict(name="bsrvh " + " ".join(args), wall_s=min(walls), peak_rss_mib=rss / 1024.0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000")
+    a = ap.parse_args()
+    rows = [single_run_ns_per_step(), batch_throughput(1_000 if a.quick else 10_000),
+            cli_wall(["reproduce"]), cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1)]
+    rows.append(dict(name="peak memory of this process", peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
+    if a.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'benchmark':<48}{'figure':>26}{'target':>18}")
+    r = rows
+    print(f"{r[0]['name']:<48}{r[0]['ns_per_step']:>20.0f} ns/step{'<= 1000 ns':>18}")
+    print(f"{r[1]['name']:<48}{r[1]['state_steps_per_s']:>17.3g} steps/s{'>= 1e7':>18}")
+    for row in r[2:4]:
+        fig = f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB" if row.get("wall_s") else row.get("note", "n/a")
+        tgt = "<= 5 s" if "reproduce" in row["name"] else "<= 120 s"
+        print(f"{row['name']:<48}{fig:>26}{tgt:>18}")
+    print(f"{r[4]['name']:<48}{r[4]['peak_rss_mib']:>22.0f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
