@@ -30,9 +30,12 @@ from typing import Any, Mapping
 
 __all__ = [
     "BSRVHGains",
+    "CURVGains",
     "Config",
     "ConfigError",
+    "DSEGains",
     "Limits",
+    "LookAhead",
     "RunSettings",
     "Vehicle",
     "config_reference",
@@ -88,6 +91,52 @@ class BSRVHGains:
 
 
 @dataclass(frozen=True)
+class LookAhead:
+    """Look-ahead scheduling of DSE and CURV (Section 3.3, Eq. 29; the formula is ours, docs/baselines.md).
+
+    ``lambda_d = sat(1 - kappa_weight_m |kappa_ref| + psi_weight_per_rad max_i |psi_i|, lambda_min, lambda_max)``
+    and ``L_d,i = max(L_d,i^min, m_c lambda_d L_d,i^min)`` with the controller multiplier ``m_c``.
+    """
+
+    L_min_m: tuple[float, ...] = _p("m", "minimum look-aheads L_d,0^min..L_d,N^min, tractor first (Eq. 29)",
+                                    0.0, 100.0, lo_open=True, per_body=1)
+    lambda_min: float = _p("-", "lower bound of the curvature-articulation scheduling term", 0.0, 10.0, lo_open=True)
+    lambda_max: float = _p("-", "upper bound of the curvature-articulation scheduling term", 0.0, 10.0, lo_open=True)
+    kappa_weight_m: float = _p("m", "decrease of lambda_d per unit |kappa_ref| (1/m)", 0.0, 1e3)
+    psi_weight_per_rad: float = _p("1/rad", "increase of lambda_d per rad of max_i |psi_i|", 0.0, 1e3)
+
+
+@dataclass(frozen=True)
+class DSEGains:
+    """DSE, the direct single-trailer extension of reverse pure pursuit (Section 3.1; docs/baselines.md)."""
+
+    K_DSE: float = _p("rad/rad", "gain on the equivalent virtual hitch-angle error theta_0 - theta_N (Section 3.3)",
+                      0.0, 1e3, lo_open=True)
+    multiplier: float = _p("-", "controller look-ahead multiplier m_DSE", 0.0, 100.0, lo_open=True)
+    per_body_targets: bool = _p("-", "true: a pure-pursuit target per body (L_d,0..L_d,N); false: one target for "
+                                "the last trailer and an equivalent trailer of length sum L_i", kind=bool)
+
+
+@dataclass(frozen=True)
+class CURVGains:
+    """CURV, curvature-based two-stage control after Zhao et al. [15] (Section 3.1; docs/baselines.md)."""
+
+    K_e_inv_m: float = _p("1/m", "lateral-error weight K_e in the corrected heading error", 0.0, 1e3)
+    K_h_inv_m: float = _p("1/m", "corrected-heading-error weight K_h in the desired curvature", 0.0, 1e3)
+    kappa_max_inv_m: float = _p("1/m", "bound kappa_max on the desired curvature of the last trailer", 0.0, 100.0,
+                                lo_open=True)
+    multiplier: float = _p("-", "controller look-ahead multiplier m_CURV", 0.0, 100.0, lo_open=True)
+    error_preview: float = _p("-", "where the errors are taken: fraction of L_d,N ahead of the last trailer",
+                              0.0, 1.0)
+    kappa_preview: float = _p("-", "where kappa_ref is taken: fraction of L_d,N ahead of the reference point",
+                              0.0, 1.0)
+    lateral_in_heading: bool = _p("-", "true: e_h = e_theta - atan(K_e e_y); false: K_e e_y / L_d,N added "
+                                  "to the curvature", kind=bool)
+    articulation_pole_inv_m: float = _p("1/m", "spatial closed-loop pole of the articulation stage (all N at "
+                                        "-p, Ackermann pole placement)", 0.0, 100.0, lo_open=True)
+
+
+@dataclass(frozen=True)
 class RunSettings:
     """Simulation settings (Table 1, Section 3.3) and our documented reference-point rule."""
 
@@ -101,7 +150,8 @@ class RunSettings:
     path_ds_m: float = _p("m", "resampling step of reference paths", 0.001, 10.0)
 
 
-_SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "run": RunSettings}
+_SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,
+                              "dse": DSEGains, "curv": CURVGains, "run": RunSettings}
 
 
 @dataclass(frozen=True)
@@ -111,6 +161,9 @@ class Config:
     vehicle: Vehicle
     limits: Limits
     bsrvh: BSRVHGains
+    lookahead: LookAhead
+    dse: DSEGains
+    curv: CURVGains
     run: RunSettings
 
     @property
@@ -225,6 +278,10 @@ def _build(merged: Mapping[str, Any]) -> Config:
     if max(lim.psi_cmd_max_deg) >= lim.psi_jackknife_deg:
         raise ConfigError(f"limits.psi_cmd_max_deg = {list(lim.psi_cmd_max_deg)}: each must be below "
                           f"limits.psi_jackknife_deg = {lim.psi_jackknife_deg:g} deg")
+    la: LookAhead = built["lookahead"]
+    if la.lambda_min > la.lambda_max:
+        raise ConfigError(f"lookahead.lambda_min = {la.lambda_min:g}: must not exceed lookahead.lambda_max = "
+                          f"{la.lambda_max:g}")
     return Config(**built)
 
 

@@ -9,7 +9,7 @@ def register(sub) -> None:
     p = sub.add_parser("reproduce", help="rerun Table 2 and print it beside the paper")
     add_config_args(p, trailers=False)
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
-    p.add_argument("--figures", metavar="DIR", help="write the trajectory figures into DIR")
+    p.add_argument("--figures", metavar="DIR", help="write the counterparts of Figs. 3-7 (PNG) into DIR")
     p.set_defaults(func=run)
 
 

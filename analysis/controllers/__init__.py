@@ -23,6 +23,8 @@ from numba import njit
 
 from ..params import ConfigError
 from .bsrvh import bsrvh_law, pack_bsrvh
+from .curv import curv_law, pack_curv
+from .dse import dse_law, pack_dse
 
 __all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec"]
 
@@ -39,6 +41,8 @@ class ControllerSpec:
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     "bsrvh": ControllerSpec("bsrvh", 0, pack_bsrvh, "BS-RVH, Eqs. (13)-(18)"),
+    "dse": ControllerSpec("dse", 1, pack_dse, "DSE, direct single-trailer extension of reverse pure pursuit"),
+    "curv": ControllerSpec("curv", 2, pack_curv, "CURV, curvature-based two-stage control after Zhao et al."),
 }
 
 
@@ -59,4 +63,8 @@ def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, 
     if code == 0:
         return bsrvh_law(cparams, state, pos, vel, px[j], py[j], pth[j], v0, L, reverse, sin_psi_max,
                          tan_delta_max, errs, stage)
+    if code == 1:
+        return dse_law(cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max, errs, stage)
+    if code == 2:
+        return curv_law(cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max, errs, stage)
     return np.nan
