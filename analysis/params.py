@@ -269,7 +269,8 @@ def _build(merged: Mapping[str, Any]) -> Config:
     built = {name: _build_section(name, cls, merged.get(name, {}), N) for name, cls in _SECTIONS.items()}
     run: RunSettings = built["run"]
     if run.v0_m_s == 0.0:
-        raise ConfigError("run.v0_m_s = 0.0: must be nonzero, in [-20, 0) m/s when reversing")
+        rng = "[-20, 0) m/s when run.reverse = true" if run.reverse else "(0, 20] m/s when run.reverse = false"
+        raise ConfigError(f"run.v0_m_s = 0.0: must be nonzero, in {rng}")
     if run.reverse and run.v0_m_s > 0:
         raise ConfigError(f"run.v0_m_s = {run.v0_m_s!r}: must be in [-20, 0) m/s when run.reverse = true")
     if not run.reverse and run.v0_m_s < 0:
@@ -358,6 +359,9 @@ def load_config(path: str | Path | None = None, trailers: int | None = None) -> 
         raise ConfigError(f"--trailers {trailers!r}: must be an integer in [1, 20]")
     user = _read_toml(path) if path is not None else {}
     user_lengths = user.get("vehicle", {}).get("L_m") if isinstance(user.get("vehicle"), Mapping) else None
+    if trailers is not None and isinstance(user_lengths, list) and len(user_lengths) != trailers:
+        raise ConfigError(f"--trailers {trailers}: the configuration has {len(user_lengths)} trailer lengths in "
+                          f"vehicle.L_m; they must match")
     if trailers is not None:
         base_n = trailers if trailers in (2, 3) else 2
         if trailers not in (2, 3) and path is None:

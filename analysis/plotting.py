@@ -21,10 +21,25 @@ def _plt():
     return plt
 
 
+#: File types a figure may be written as.
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_figure_name(name: str, option: str = "--plot") -> None:
+    """Reject a figure file name whose extension matplotlib would not write as named."""
+    from .params import ConfigError
+
+    if not str(name).lower().endswith(FIGURE_SUFFIXES):
+        raise ConfigError(f"{option} {name}: the file name must end in {', '.join(FIGURE_SUFFIXES)}")
+
+
 def savefig(fig, out_png: str) -> None:
     """Save and close; the caller turns an OSError into a one-line CLI error."""
-    fig.savefig(out_png, dpi=130, bbox_inches="tight")
-    _plt().close(fig)
+    try:
+        check_figure_name(out_png)
+        fig.savefig(out_png, dpi=130, bbox_inches="tight")
+    finally:
+        _plt().close(fig)
 
 
 def draw_trajectories(ax, res, label_prefix: str = "", bodies: str = "all") -> None:

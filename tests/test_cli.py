@@ -111,14 +111,10 @@ def test_simulate_plot_writes_png(capsys, tmp_path):
     assert png.stat().st_size > 10_000  # a real figure, not an empty canvas
 
 
-@pytest.mark.xfail(strict=True, reason="an unsupported --plot extension raises matplotlib's ValueError from "
-                   "analysis/plotting.py savefig: traceback and exit 1 instead of exit 2 with one line")
 def test_plot_unsupported_extension_is_bad_input(capsys, tmp_path):
     assert_bad_input(capsys, "simulate", "--path", "straight", "--plot", str(tmp_path / "out.txt"))
 
 
-@pytest.mark.xfail(strict=True, reason="--plot NAME without an extension: matplotlib writes NAME.png but the "
-                   "CLI reports (and the user looks for) NAME (analysis/plotting.py savefig)")
 def test_plot_without_extension_writes_the_named_file(capsys, tmp_path):
     out = tmp_path / "figure"
     code, _, _ = run(capsys, "simulate", "--path", "straight", "--plot", str(out))

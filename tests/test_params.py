@@ -340,9 +340,6 @@ def test_trailers_mismatch_with_complete_config(tmp_path):
     assert_one_line(ei.value, "--trailers 2", "vehicle.L_m")
 
 
-@pytest.mark.xfail(strict=True, reason="load_config merges the user file into the --trailers preset first, so a "
-                   "file giving only vehicle.L_m is rejected for limits.psi_cmd_max_deg's length, a field the user "
-                   "never wrote, and the --trailers conflict is not named (analysis/params.py load_config)")
 @pytest.mark.parametrize("lengths, trailers", [("[2.5, 2.5, 2.5]", 2), ("[2.5, 2.5]", 3)])
 def test_trailers_mismatch_with_lengths_only_names_trailers(tmp_path, lengths, trailers):
     p = write(tmp_path, f"[vehicle]\nL_m = {lengths}\n")

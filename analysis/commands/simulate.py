@@ -20,6 +20,10 @@ def run(args) -> int:
     from ..paths import resolve_path
     from ..simulate import simulate
 
+    if args.plot:
+        from ..plotting import check_figure_name
+
+        check_figure_name(args.plot)  # before the run, not after
     cfg = load_cfg(args)
     path = resolve_path(args.path, cfg.run.path_ds_m)
     res = simulate(cfg, path, args.controller)
