@@ -21,7 +21,7 @@ from .params import ConfigError
 __all__ = ["main"]
 
 #: Registered subcommands (module names in analysis/commands).
-COMMANDS = ["simulate", "path", "reproduce"]
+COMMANDS = ["simulate", "path", "reproduce", "tune"]
 
 
 class _Parser(argparse.ArgumentParser):

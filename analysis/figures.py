@@ -5,6 +5,8 @@
 - Fig. 6 (figure-eight): one column per controller (every body), as the paper separates them.
 - Fig. 7: BS-RVH on the figure-eight, signed body-axis velocities, hitch angles and the derived
   longitudinal accelerations ``(v_i(k+1) - v_i(k)) / dt`` of every body.
+- Fig. 8 (Table 3, N = 3): BS-RVH, one panel per path with the reference and the tractor and every
+  trailer, :func:`write_fig8`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from .plotting import BODY_COLOURS, _plt, draw_trajectories, savefig
 
-__all__ = ["write_reproduction_figures"]
+__all__ = ["fig8_figure", "write_fig8", "write_reproduction_figures"]
 
 FIG_NUMBER = {"straight": 3, "s-curve": 4, "circular": 5, "figure-eight": 6}
 CTRL_COLOURS = {"dse": "tab:red", "curv": "tab:blue", "bsrvh": "tab:green"}
@@ -157,3 +159,42 @@ def write_reproduction_figures(rep, out_dir: str) -> list:
                     savefig(_fig7_figure(res), name)
                     written.append(name)
     return written
+
+
+def fig8_figure(runs: list, title: str = ""):
+    """Fig. 8 counterpart: one panel per path (2 x 2 for four), reference and every body (m).
+
+    ``runs`` is a list of (path name, SimResult) of BS-RVH runs.
+    """
+    plt = _plt()
+    n = len(runs)
+    cols = 2 if n > 1 else 1
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 5.0 * rows), squeeze=False)
+    for ax, (path_name, res) in zip(axes.flat, runs):
+        draw_trajectories(ax, res)
+        m = res.metrics
+        N = res.setup.N
+        if m.jackknife:
+            end = res.pos[-1, N]
+            ax.plot(end[0], end[1], "x", color="k", ms=11, mew=2.5, zorder=5, label="jackknife")
+        psi = ", ".join(f"{x:.1f}" for x in m.psi_max_deg)
+        ax.set_title(f"{path_name}: {m.status}, C = {m.completion_pct:.1f} %\nRMSE_y(trailer {N}) = "
+                     f"{m.rmse_y_m:.3f} m, |psi|max = [{psi}] deg", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title or "Fig. 8 counterpart: BS-RVH, tractor and three trailers", fontsize=12)
+    fig.tight_layout()
+    return fig
+
+
+def write_fig8(rep, out_dir: str, name: str = "fig8_bsrvh_N3.png", title: str = "") -> list:
+    """Write the Fig. 8 counterpart from the BS-RVH runs with N >= 3 of ``rep``; returns the file names."""
+    runs = [(path_name, res) for (ctrl, path_name, N), res in rep.runs.items() if ctrl == "bsrvh" and N >= 3]
+    if not runs:
+        return []
+    os.makedirs(out_dir, exist_ok=True)
+    out = os.path.join(out_dir, name)
+    savefig(fig8_figure(runs, title), out)
+    return [out]

@@ -19,7 +19,8 @@ from .params import Config
 from .paths import BUILTIN_PATHS, builtin_path
 from .simulate import SimResult, simulate
 
-__all__ = ["PAPER_REDUCTION_PCT", "ReproductionResult", "ReproductionRow", "fig7_numbers", "reproduce_table2"]
+__all__ = ["PAPER_REDUCTION_PCT", "ReproductionResult", "ReproductionRow", "fig7_numbers", "reproduce_table2",
+           "reproduce_table3"]
 
 #: Controllers of Table 2, in the paper's order (those not yet registered are skipped).
 TABLE2_CONTROLLERS = ("dse", "curv", "bsrvh")
@@ -66,8 +67,11 @@ class ReproductionResult:
     def to_dict(self) -> list:
         return [r.to_dict() for r in self.rows]
 
-    def to_text(self) -> str:
-        """A fixed-width table: ours, then the paper's value in brackets and the difference."""
+    def to_text(self, fig7: bool = True) -> str:
+        """A fixed-width table: ours, then the paper's value in brackets and the difference.
+
+        ``fig7=False`` leaves out the Fig. 7 numbers (the paper gives them for N = 2 only).
+        """
         head = (f"{'path':<13}{'ctrl':<7}{'N':>2} {'status':<10}{'RMSE_y [m]':>24} "
                 + "".join(f"{'|psi_' + str(i) + '|max [deg]':>24}" for i in (1, 2, 3)) + f"{'C [%]':>17}")
         lines = [head, "-" * len(head)]
@@ -85,7 +89,10 @@ class ReproductionResult:
                 cells.append(f"{c:>24}")
             comp = f"{r.completion_pct:.2f}" + (f" ({p['completion_pct']:.2f})" if p else "")
             lines.append(f"{r.path:<13}{r.controller:<7}{r.trailers:>2} {r.status:<10}{rm:>24} {''.join(cells)}{comp:>17}")
-        lines.append("ours (paper, difference); the paper did not tabulate the straight path for N = 2.")
+        if any(r.trailers == 2 for r in self.rows):
+            lines.append("ours (paper, difference); the paper did not tabulate the straight path for N = 2.")
+        else:
+            lines.append("ours (paper, difference); Table 3's '<0.001' entries are shown as 0.001.")
         red = [r for r in self.rows if r.rmse_reduction_vs_curv_pct is not None and r.path != "straight"]
         if red:
             lines.append("")
@@ -94,7 +101,7 @@ class ReproductionResult:
                 paper = PAPER_REDUCTION_PCT.get(r.path) if r.trailers == 2 else None
                 ptxt = f" (paper {paper:.1f} %)" if paper is not None else ""
                 lines.append(f"  {r.path:<13}{r.rmse_reduction_vs_curv_pct:6.1f} %{ptxt}")
-        fig7 = self.fig7()
+        fig7 = self.fig7() if fig7 else None
         if fig7 is not None:
             lines.append("")
             lines.append("Fig. 7 (BS-RVH, figure-eight): body-axis velocity ranges and peak |dv_i/dt| (finite differences)")
@@ -162,3 +169,20 @@ def reproduce_table2(cfg: Config, controllers: tuple = TABLE2_CONTROLLERS, paths
             if progress is not None:
                 progress(f"{c} {path_name} N={cfg.N}")
     return ReproductionResult(rows=_add_reductions(rows), runs=runs)
+
+
+def reproduce_table3(cfg: Config | None = None, paths: tuple = BUILTIN_PATHS, progress=None) -> ReproductionResult:
+    """Table 3: BS-RVH with three trailers on every path, beside the paper (Section 4.4).
+
+    Parameters
+    ----------
+    cfg : Config, optional
+        An N = 3 configuration; default the embedded one (``analysis/data/paper_n3.toml``, whose
+        K_psi3 is our carry-over, not the paper's).
+    """
+    from .params import ConfigError, load_config
+
+    cfg = load_config(trailers=3) if cfg is None else cfg
+    if cfg.N != 3:
+        raise ConfigError(f"Table 3 is for N = 3 trailers; the configuration has N = {cfg.N}")
+    return reproduce_table2(cfg, controllers=("bsrvh",), paths=paths, progress=progress)
