@@ -113,7 +113,7 @@ def test_reproduce_json_contract_and_reduction():
     buf = io.StringIO()
     with redirect_stdout(buf):
         assert main(["reproduce", "--json"]) == 0
-    rows = json.loads(buf.getvalue())
+    rows = [r for r in json.loads(buf.getvalue()) if r["trailers"] == 2]  # Table 2 (Table 3 rows follow)
     assert isinstance(rows, list) and len(rows) == 12
     assert {(r["controller"], r["path"]) for r in rows} == {(c, p) for c in ("dse", "curv", "bsrvh")
                                                             for p in ("straight", *CURVED)}

@@ -142,15 +142,18 @@ def test_reproduce_json(capsys):
     assert code == 0, err
     rows = json.loads(out)
     assert isinstance(rows, list) and rows
+    assert {r["trailers"] for r in rows} == {2, 3}  # Table 2 and Table 3
+    t3 = [r for r in rows if r["trailers"] == 3]
+    assert {(r["controller"], r["path"]) for r in t3} == {("bsrvh", p) for p in BUILTIN_PATHS}
     for r in rows:
         assert REPRODUCE_KEYS <= set(r), set(r) ^ REPRODUCE_KEYS
-        assert isinstance(r["controller"], str) and r["path"] in BUILTIN_PATHS and r["trailers"] == 2
+        assert isinstance(r["controller"], str) and r["path"] in BUILTIN_PATHS
         assert r["status"] in {"completed", "jackknife", "timeout"}
         assert isinstance(r["rmse_y_m"], float) and isinstance(r["completion_pct"], float)
-        assert isinstance(r["psi_max_deg"], list) and len(r["psi_max_deg"]) == 2
+        assert isinstance(r["psi_max_deg"], list) and len(r["psi_max_deg"]) == r["trailers"]
         assert isinstance(r["jackknife"], bool) and r["jackknife"] == (r["status"] == "jackknife")
         assert r["paper"] is None or isinstance(r["paper"], dict)
-    bs = {r["path"]: r for r in rows if r["controller"] == "bsrvh"}
+    bs = {r["path"]: r for r in rows if r["controller"] == "bsrvh" and r["trailers"] == 2}
     assert set(bs) == set(BUILTIN_PATHS)
     assert bs["straight"]["paper"] is None  # the paper did not tabulate it for N = 2
     for name in ("s-curve", "circular", "figure-eight"):
