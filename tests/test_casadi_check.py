@@ -1,0 +1,72 @@
+"""CasADi validation: AD vs sympy Jacobians, CVODES vs Euler (first order), rootfinder vs closed form."""
+
+import numpy as np
+import pytest
+
+from analysis.casadi_check import closed_form_equilibrium, cvodes_run, euler_run, validate
+from analysis.closed_loop import ClosedLoop, lambdified_jacobian
+from analysis.params import load_config
+from derivations.export import to_casadi
+
+KAPPA = 1.0 / 15.5
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ClosedLoop(load_config())
+
+
+def test_converter_rejects_unknown_node():
+    import sympy as sp
+
+    x = sp.Symbol("x")
+    with pytest.raises(TypeError):
+        to_casadi(sp.gamma(x), {x: 1.0})
+    with pytest.raises(KeyError):
+        to_casadi(x + 1, {})
+
+
+@pytest.mark.parametrize("kappa", [0.0, KAPPA])
+def test_ad_jacobian_equals_sympy_jacobian(model, kappa):
+    cfg = model.cfg
+    x = model.equilibrium(kappa)
+    J = lambdified_jacobian(cfg.N)(*x, kappa, *model.sym.values(cfg))
+    assert np.max(np.abs(model.jacobian(x, kappa) - J)) < 1e-10
+    # also away from the equilibrium, still saturation-free (ratios < 1)
+    x2 = x + np.array([1e-4, -1e-4, 1e-3, 2e-3])
+    assert np.all(np.abs(model.ratios(x2)) < 1)
+    J2 = lambdified_jacobian(cfg.N)(*x2, kappa, *model.sym.values(cfg))
+    assert np.max(np.abs(model.jacobian(x2, kappa) - J2)) < 1e-10
+
+
+def test_rootfinder_matches_closed_form(model):
+    for kappa in (0.0, KAPPA, -KAPPA, 0.02):
+        xr = model.equilibrium(kappa)
+        assert np.max(np.abs(xr - closed_form_equilibrium(model.cfg, kappa))) < 1e-12
+
+
+def test_euler_vs_cvodes_first_order(model):
+    cfg = model.cfg
+    x0 = model.equilibrium(KAPPA) + np.array([0.002, 0.002, 0.0, 0.0])
+    ref = cvodes_run(model, x0, KAPPA, 10.0)
+    d = [np.max(np.abs(euler_run(cfg, x0, KAPPA, dt, 10.0) - ref)) for dt in (0.01, 0.005, 0.0025)]
+    ratios = np.array(d[:-1]) / np.array(d[1:])
+    assert np.all((ratios > 1.9) & (ratios < 2.2)), ratios
+    assert d[-1] < 1e-3
+
+
+def test_wrong_model_is_detected(model):
+    """A check that can fail: CVODES at a different curvature does not converge to Euler's answer."""
+    cfg = model.cfg
+    x0 = model.equilibrium(KAPPA) + np.array([0.002, 0.002, 0.0, 0.0])
+    wrong = cvodes_run(model, x0, 1.05 * KAPPA, 10.0)
+    d = [np.max(np.abs(euler_run(cfg, x0, KAPPA, dt, 10.0) - wrong)) for dt in (0.005, 0.0025)]
+    assert d[0] / d[1] < 1.5  # the difference stalls instead of halving
+
+
+@pytest.mark.slow
+def test_validate_result():
+    v = validate(load_config())
+    d = v.to_dict()
+    assert d["jacobian_max_abs_diff"] < 1e-10 and d["equilibrium_max_abs_diff"] < 1e-12
+    assert abs(v.observed_order - 1.0) < 0.1
