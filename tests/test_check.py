@@ -1,0 +1,52 @@
+"""``bsrvh check``: passes on the embedded default, fails (exit 1) on a configuration it must reject."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import pytest
+
+from analysis.check import closed_loop_verdict
+from analysis.cli import main
+from analysis.params import load_config
+
+CARRIED_OVER_N3 = str(resources.files("analysis.data").joinpath("carried_over_n3.toml"))
+
+
+def test_default_configuration_passes(capsys):
+    code = main(["check", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["passed"] is True
+    names = {c["name"] for c in out["checks"]}
+    assert {"symbolic.eq20.stage1", "symbolic.eq26", "hurwitz.straight", "hurwitz.circular.kappa_max_right",
+            "bounds.figure-eight.stage2", "saturation.circular"} <= names
+    for c in out["checks"]:
+        assert set(c) == {"name", "passed", "value", "limit", "evidence"}
+
+
+@pytest.mark.slow
+def test_carried_over_n3_gains_fail(capsys):
+    """N = 3 with the N = 2 gains carried over (K_psi3 = 1): the linear analysis finds it unstable."""
+    code = main(["check", "--config", CARRIED_OVER_N3, "--json"])
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert code == 1 and out["passed"] is False
+    failing = {c["name"] for c in out["checks"] if not c["passed"]}
+    assert "hurwitz.straight" in failing
+    assert "check failed: " in captured.err and "hurwitz.straight" in captured.err.splitlines()[-1]
+
+
+def test_verdicts_three_valued():
+    v2 = closed_loop_verdict(load_config(), 0.0)
+    assert v2.verdict == "stable" and v2.max_real_part == pytest.approx(-0.02607, abs=1e-4)
+    v3 = closed_loop_verdict(load_config(CARRIED_OVER_N3), 0.0)
+    assert v3.verdict == "unstable" and v3.max_real_part == pytest.approx(0.297, abs=2e-3)
+
+
+def test_bad_input_exit_2(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[bsrvh]\nK_head = -1.0\n")
+    assert main(["check", "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bsrvh.K_head" in err[0]
