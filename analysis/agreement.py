@@ -7,7 +7,7 @@ quantity of Eqs. (13)-(18) and (26); :func:`step_agreement` does the same for on
 Examples
 --------
 >>> rep = law_agreement(1, n_states=50, seed=0)
->>> rep.max_abs_diff < 1e-12
+>>> bool(rep.max_abs_diff < 1e-12)
 True
 """
 

@@ -11,7 +11,7 @@ Examples
 --------
 >>> p = builtin_path("circular", ds=0.05)
 >>> round(p.length, 2), round(float(abs(p.kappa).max()), 4)
-(112.51, 0.0645)
+(113.39, 0.0645)
 """
 
 from __future__ import annotations

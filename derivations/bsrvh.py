@@ -15,7 +15,7 @@ Examples
 >>> [str(s) for s in law.gains]
 ['K_ct', 'K_soft', 'K_head', 'K_psi1', 'K_psi2']
 >>> law.e_y
-(-x0 + xr - L1*cos(theta1) - L2*cos(theta2))*sin(thr) + (y0 - yr - L1*sin(theta1) - L2*sin(theta2))*cos(thr)
+-L1*sin(theta1)*cos(thr) + L1*sin(thr)*cos(theta1) - L2*sin(theta2)*cos(thr) + L2*sin(thr)*cos(theta2) - x0*sin(thr) + xr*sin(thr) + y0*cos(thr) - yr*cos(thr)
 """
 
 from __future__ import annotations
@@ -102,8 +102,10 @@ def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
     Examples
     --------
     >>> law = bsrvh_law(1)
-    >>> law.theta_dot_d[1]
-    K_head*atan2(sin(thr - atan2(sin(theta1 + pi), cos(theta1 + pi)) - atan(K_ct*(...)/(K_soft + Abs(v0)))), ...)
+    >>> law.theta_dot_d[1] == law.K_head * law.e_h
+    True
+    >>> law.delta_cmd.has(sp.Min, sp.Max, sp.atan2)
+    True
     """
     kin = derive_chain(N)
     xr, yr, thr = sp.symbols("xr yr thr", real=True)

@@ -101,7 +101,7 @@ def to_casadi(expr: Any, symbols: Mapping[sp.Symbol, Any], memo: dict | None = N
     >>> x = sp.Symbol("x")
     >>> X = ca.SX.sym("X")
     >>> f = ca.Function("f", [X], [to_casadi(sp.Min(sp.Max(x**2, -1), 1) * sp.sin(x), {x: X})])
-    >>> round(float(f(0.5)), 12) == round(0.25 * np.sin(0.5), 12)
+    >>> bool(round(float(f(0.5)), 12) == round(0.25 * np.sin(0.5), 12))
     True
     """
     import casadi as ca

@@ -103,7 +103,7 @@ def derive_chain(N: int) -> ChainKinematics:
     --------
     >>> kin = derive_chain(1)
     >>> kin.rhs[3]
-    v0*sin(theta0 - theta1)/L1
+    v0*sin(theta0)*cos(theta1)/L1 - v0*sin(theta1)*cos(theta0)/L1
     """
     if not isinstance(N, int) or N < 1:
         raise ValueError(f"N = {N!r}: the number of trailers must be an integer >= 1")

@@ -44,11 +44,14 @@ def test_linearization_is_consistent(cfg3):
     assert np.abs(closed - lin["J"]).max() <= 1e-5 * np.abs(lin["J"]).max()
 
 
-def test_filter_rejects_carried_over_n3_gains(cfg3):
+def test_filter_rejects_carried_over_n3_gains():
     """K_psi = [2, 1, 1] at N = 3: an unstable pair on the straight path (and it jackknifes there)."""
-    lam = straight_eigenvalues(cfg3)
+    from importlib import resources
+
+    carried = load_config(str(resources.files("analysis.data").joinpath("carried_over_n3.toml")))
+    lam = straight_eigenvalues(carried)
     assert lam.real.max() > 0.2
-    m = linear_margins(cfg3)
+    m = linear_margins(carried)
     assert m["decay_rate"] < 0 and m["gain_margin_interval"] == [None, None]
 
 
