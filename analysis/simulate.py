@@ -327,11 +327,11 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
                               setup.window, setup.step_max, p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
                               rec_j, rec_vel)
     st = rec_stage[:k]
+    # views into the preallocated buffers (no copies): the result owns them
     res = dict(
-        setup=setup, t=np.arange(k) * setup.dt, state=rec_state[:k].copy(), delta_cmd=rec_cmd[:k].copy(),
-        delta=rec_delta[:k].copy(), e_y=rec_err[:k, 0].copy(), e_theta=rec_err[:k, 1].copy(),
-        e_h=rec_err[:k, 2].copy(), theta_dot_d=st[:, 0].copy(), psi_d=st[:, 1].copy(), z=st[:, 2].copy(),
-        d_sat=st[:, 3].copy(), e_psi=st[:, 4].copy(), j=rec_j[:k].copy(), vel=rec_vel[:k].copy(),
+        setup=setup, t=np.arange(k) * setup.dt, state=rec_state[:k], delta_cmd=rec_cmd[:k], delta=rec_delta[:k],
+        e_y=rec_err[:k, 0], e_theta=rec_err[:k, 1], e_h=rec_err[:k, 2], theta_dot_d=st[:, 0], psi_d=st[:, 1],
+        z=st[:, 2], d_sat=st[:, 3], e_psi=st[:, 4], j=rec_j[:k], vel=rec_vel[:k],
     )
     metrics = metrics_from_series(res["e_y"], res["state"], res["d_sat"], p.s[res["j"][-1]], p.length,
                                   STATUS_NAMES[status], setup.dt)

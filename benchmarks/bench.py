@@ -49,7 +49,8 @@ def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int =
     setup = make_setup(cfg, path)
     rng = np.random.default_rng(0)
     states = np.repeat(default_initial_state(setup)[None, :], n_states, axis=0)
-    states[:, 1] += rng.uniform(-0.5, 0.5, n_states)
+    # +-1 mm lateral shifts: inside the (millimetre-sized) basin, so every run lasts the full 100 s
+    states[:, 1] += rng.uniform(-0.001, 0.001, n_states)
     simulate_batch(cfg, path, states[:4])  # warm-up
     out = {}
 
