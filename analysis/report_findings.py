@@ -127,6 +127,9 @@ def _chatter(ctx: Context) -> Finding | None:
         # a rigid rotation by eps about the last axle (an e_theta step) turns every theta_i by eps and moves
         # the tractor axle sideways by -sum(L_i) eps on the straight path
         rot = abs(float(np.sum(K[1:]) - K[0] * np.sum(res.setup.L[1:])))
+    lz = ctx.results.get("linearize_n2")
+    if lz is not None:  # issue #4's error-coordinate feedback row: d delta / d e_theta directly
+        rot = abs(float(np.ravel(lz.K)[1]))
     gain = (f"the steering row of the straight-path linearisation, d delta / d(y_0, theta_0..theta_N), is "
             f"[{fmt(list(K), 4)}], i.e. {rot:.0f} rad of steering per rad of e_theta (rigid rotation about the "
             "last axle)") if K is not None else "the steering gain is not available"

@@ -144,30 +144,60 @@ def _equilibria(ctx: Context) -> Section:
         data[str(n)] = v.equilibria
     sec.table(["N", "kappa [1/m]", "e_y* [mm]", "e_theta* [mrad]", "psi_1*..psi_N* [deg]",
                "|rootfinder - closed form|"], rows)
-    if optional_module("derivations.equilibria") is None:
-        sec.text("Steady steering angles and e_h* (derivations/equilibria.py, issue #4): not available in this build.")
+    state = "not available in this build" if optional_module("derivations.equilibria") is None else \
+        "present in this build but not yet shown in this report"
+    sec.text(f"Steady steering angles and e_h* (derivations/equilibria.py, issue #4): {state}.")
     sec.data = data
     return sec
 
 
 def _eq23_roots(cfg) -> list | None:
-    """Eq. (23) evaluated at ``cfg`` on the straight path (u_N = |v0|), if the reduced model has landed."""
-    ed = optional_module("derivations.error_dynamics")
-    if ed is None or not hasattr(ed, "reduced_terminal_model"):
-        return None
+    """Roots of the derived Eq. (23) at ``cfg`` on the straight path (u_N = |v0|), if the reduced model has landed."""
     import sympy as sp
 
-    red = ed.reduced_terminal_model()
-    lam = sorted(red.charpoly.free_symbols, key=str)
+    from derivations.summary import eq23_polynomial
+
+    poly = eq23_polynomial(cfg.N)
+    if poly is None:
+        return None
     g = cfg.bsrvh
-    vals = {s: v for s, v in ((getattr(red, "K_head", None), g.K_head), (getattr(red, "K_ct", None), g.K_ct),
-                              (getattr(red, "K_soft", None), g.K_soft), (getattr(red, "u_N", None), abs(cfg.run.v0_m_s)),
-                              (getattr(red, "v0", None), cfg.run.v0_m_s)) if s is not None}
-    poly = red.charpoly.subs(vals)
-    lam = [s for s in poly.free_symbols]
+    vals = {"K_head": g.K_head, "K_ct": g.K_ct, "K_soft": g.K_soft, "u_N": abs(cfg.run.v0_m_s), "v0": cfg.run.v0_m_s}
+    poly = poly.subs({sym: vals[str(sym)] for sym in poly.free_symbols if str(sym) in vals})
+    lam = list(poly.free_symbols)
     if len(lam) != 1:
         return None
     return [complex(r) for r in sp.Poly(poly, lam[0]).nroots()]
+
+
+def _error_coordinate_table(ctx: Context, sec: Section, cases: list) -> None:
+    """Issue #4's linearisation in error coordinates at kappa = 0 and the circular arc, both turn directions."""
+    lz = optional_module("analysis.linearize")
+    if lz is None or not hasattr(lz, "linearize"):
+        sec.text("Linearisation in error coordinates at the curvature equilibria, the Euler map and the symbolic "
+                 "Routh-Hurwitz conditions (analysis/linearize.py, analysis/stability.py, issue #4): not available "
+                 "in this build.")
+        return
+    kap = 1.0 / 15.5
+    rows, data = [], {}
+    try:
+        for label, cfg in cases:
+            for k in (0.0, kap, -kap):
+                lin = lz.linearize(cfg, k)
+                d = lin.to_dict()
+                rows.append([label, fmt(k, 4), eig_text(d["eigenvalues_ct"]), "yes" if d["hurwitz"] else "NO",
+                             fmt(d["spectral_radius_dt"], 6), eig_text(d["reduced_eq23"]["eigenvalues"])])
+                data[f"{label} kappa={k:.5g}"] = d
+                if label.startswith("N = 2") and k == 0.0:
+                    ctx.results["linearize_n2"] = lin
+                    sec.figure(ctx.fig(lin.plot(None), "poles_N2_straight.png"),
+                               "N = 2, straight: full-chain poles against Eq. (23) (Linearization.plot)")
+    except Exception as exc:  # issue #4 still landing: say so rather than stop the report
+        sec.text(f"analysis.linearize is present but failed in this build: {type(exc).__name__}: {exc}")
+        return
+    sec.table(["case", "kappa [1/m]", "eigenvalues (CT) [1/s]", "Hurwitz", "Euler spectral radius",
+               "Eq. (23) at this point [1/s]"], rows, "analysis.linearize: unsaturated loop in error coordinates "
+              "(e_y, e_theta, psi_N..psi_1), derived symbolically; Euler map I + dt A.")
+    sec.data["error_coordinates"] = data
 
 
 def _linearization(ctx: Context) -> Section:
@@ -199,14 +229,11 @@ def _linearization(ctx: Context) -> Section:
     sec.table(["case", "full-chain eigenvalues [1/s]", "Hurwitz", "min damping", "decay rate [1/s]",
                "Eq. (23) roots [1/s]", "Eq. (23) damping"], rows,
               "Straight path. Curvature equilibria: eigenvalues in the region-of-attraction section (CasADi AD Jacobian).")
-    if _eq23_roots(ctx.cfgs[min(ctx.cfgs)]) is None:
-        sec.text("Eq. (23) from the reduced model, the symbolic full-chain characteristic polynomial and its "
-                 "Routh-Hurwitz conditions (analysis/linearize.py, analysis/stability.py, issue #4): not available "
-                 "in this build.")
+    sec.data = data
+    _error_coordinate_table(ctx, sec, cases)
     gm = optional_module("analysis.gainmap")
     if gm is None:
         sec.text("Gain-space Hurwitz maps (analysis/gainmap.py, issue #4): not available in this build.")
-    sec.data = data
     return sec
 
 
@@ -228,9 +255,9 @@ def _margins(ctx: Context) -> Section:
                      fmt(m["stability_margin"], 4)])
     sec.table(["case", "min loop gain", "max loop gain", "phase margin [deg]", "crossover [rad/s]",
                "stability margin"], rows)
-    if optional_module("analysis.margins") is None:
-        sec.text("Delay margins and their nonlinear-simulation cross-checks (analysis/margins.py, issue #4): not "
-                 "available in this build.")
+    state = "not available in this build" if optional_module("analysis.margins") is None else \
+        "present in this build but not yet shown in this report"
+    sec.text(f"Delay margins and their nonlinear-simulation cross-checks (analysis/margins.py, issue #4): {state}.")
     sec.data = {k: v["margins"] for k, v in lin.items()}
     return sec
 
