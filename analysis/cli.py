@@ -21,7 +21,7 @@ from .params import ConfigError
 __all__ = ["main"]
 
 #: Registered subcommands (module names in analysis/commands).
-COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report"]
+COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,307 @@
+"""Classical margins with the loop broken at the steering input, and their nonlinear cross-checks.
+
+The loop transfer is ``L(s) = -K (sI - A_ol)^-1 B`` (:meth:`Linearization.loop`), closed by
+negative unit feedback. The open-loop plant is *unstable* in reverse (two jackknife poles at
+``+|v0|/L_i``-like rates), so the Nyquist criterion needs encirclements and the loop can be
+*conditionally* stable: a gain margin below 1 is a **lower** gain margin (the loop goes unstable
+when its gain is reduced by that factor). We therefore report
+
+- python-control's ``stability_margins(..., returnall=True)``: every gain margin at a phase
+  crossover and every phase margin at a gain crossover; ``gain_margin`` is python-control's
+  headline value (the one closest to 1), ``delay_margin_s = min over crossovers of
+  (phase margin mod 360 deg) / w_c``;
+- the exact gain interval ``(k_lo, k_hi)`` in which ``A_ol + k B K`` is Hurwitz (eigenvalues,
+  bisection), and the exact number of whole Euler steps of pure delay that the *discrete* loop at
+  ``dt`` tolerates (spectral radius of the delay-augmented map);
+- :func:`crosscheck`: the same two quantities from the nonlinear simulation (compiled kinematics
+  and BS-RVH law of the simulator, with Eq. (28)), with the steering command scaled by ``k``
+  about its equilibrium value, or delayed by ``n`` steps, bisected on the sign of the fitted
+  growth rate of ``|e_y|``.
+
+Examples
+--------
+>>> from analysis.params import load_config
+>>> from analysis.linearize import linearize
+>>> m = margins(linearize(load_config()))
+>>> round(m.gain_margin, 3), round(m.phase_margin_deg, 1), round(m.delay_margin_s, 3)
+(0.922, 48.1, 0.469)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .controllers import control as controller_dispatch
+from .controllers import controller_spec
+from .kernel import chain_geometry, euler_step, nearest_in_window, wrap
+from .linearize import Linearization
+from .params import Config
+from .paths import ReferencePath, Segment, from_profile
+
+__all__ = ["CrossCheck", "Margins", "crosscheck", "exact_delay_steps", "exact_gain_interval", "margins",
+           "simulate_modified"]
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Margins of the loop broken at the steering input (angles in deg, frequencies in rad/s, time in s)."""
+
+    gain_margin: float | None
+    gain_margins: list
+    phase_crossovers_rad_s: list
+    phase_margin_deg: float | None
+    phase_margins_deg: list
+    gain_crossovers_rad_s: list
+    delay_margin_s: float | None
+    stability_margin: float | None
+    gain_interval: tuple
+    gain_interval_dt: tuple
+    delay_steps_dt: int | None
+    dt: float
+
+    def to_dict(self) -> dict:
+        return dict(gain_margin=self.gain_margin, gain_margins=self.gain_margins,
+                    phase_crossovers_rad_s=self.phase_crossovers_rad_s, phase_margin_deg=self.phase_margin_deg,
+                    phase_margins_deg=self.phase_margins_deg, gain_crossovers_rad_s=self.gain_crossovers_rad_s,
+                    delay_margin_s=self.delay_margin_s, stability_margin=self.stability_margin,
+                    gain_interval=[_finite(x) for x in self.gain_interval],
+                    gain_interval_dt=[_finite(x) for x in self.gain_interval_dt],
+                    delay_steps_dt=self.delay_steps_dt, delay_margin_dt_s=(None if self.delay_steps_dt is None
+                                                                           else self.delay_steps_dt * self.dt))
+
+
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _hurwitz(M: np.ndarray) -> bool:
+    return bool(np.max(np.linalg.eigvals(M).real) < 0)
+
+
+def exact_gain_interval(lin: Linearization, k_min: float = 1e-3, k_max: float = 1e3, dt: bool = False) -> tuple:
+    """Largest interval ``(k_lo, k_hi)`` around 1 with ``A_ol + k B K`` Hurwitz (``None`` = beyond the scan).
+
+    With ``dt=True`` the test is the Euler map ``I + dt (A_ol + k B K)`` (spectral radius < 1), which
+    is what the simulator runs. Returns ``(nan, nan)`` if the nominal loop (``k = 1``) is unstable.
+    """
+    eye = np.eye(lin.A.shape[0])
+    if dt:
+        stab = lambda k: np.max(np.abs(np.linalg.eigvals(eye + lin.dt * (lin.A_ol + k * lin.B @ lin.K)))) < 1.0  # noqa: E731
+    else:
+        stab = lambda k: _hurwitz(lin.A_ol + k * lin.B @ lin.K)  # noqa: E731
+    if not stab(1.0):
+        return (float("nan"), float("nan"))
+    out = []
+    for lim in (k_min, k_max):
+        ks = np.geomspace(1.0, lim, 200)
+        bad = next((k for k in ks if not stab(k)), None)
+        if bad is None:
+            out.append(None)
+            continue
+        good = ks[list(ks).index(bad) - 1]
+        lo, hi = (good, bad)
+        for _ in range(60):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if stab(mid) else (lo, mid)
+        out.append(float(math.sqrt(lo * hi)))
+    return tuple(out)
+
+
+def exact_delay_steps(lin: Linearization, n_max: int = 400) -> int | None:
+    """Smallest whole number of Euler steps of input delay that destabilises the discrete loop (``None``: > n_max).
+
+    The map is ``x+ = (I + dt A_ol) x + dt B u_{k-n}``, ``u_k = K x_k``, augmented with the ``n``
+    stored commands; unstable iff its spectral radius is >= 1.
+    """
+    n_x = lin.A.shape[0]
+    Phi = np.eye(n_x) + lin.dt * lin.A_ol
+    G = lin.dt * lin.B
+
+    def rho(n):
+        if n == 0:
+            return np.max(np.abs(np.linalg.eigvals(Phi + G @ lin.K)))
+        M = np.zeros((n_x + n, n_x + n))
+        M[:n_x, :n_x] = Phi
+        M[:n_x, n_x + n - 1:n_x + n] = G  # oldest command drives the plant
+        M[n_x, :n_x] = lin.K  # newest command
+        for i in range(1, n):
+            M[n_x + i, n_x + i - 1] = 1.0
+        return np.max(np.abs(np.linalg.eigvals(M)))
+
+    if rho(0) >= 1.0:
+        return 0
+    lo, hi = 0, 1
+    while rho(hi) < 1.0:
+        lo, hi = hi, hi * 2
+        if hi > n_max:
+            return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if rho(mid) < 1.0 else (lo, mid)
+    return hi
+
+
+def margins(lin: Linearization) -> Margins:
+    """Gain, phase and delay margins of ``lin``'s loop via ``control.stability_margins``."""
+    import control
+
+    L = lin.loop()
+    gm, pm, sm, wpc, wgc, _wms = (np.atleast_1d(np.asarray(a, dtype=float)) for a in
+                                  control.stability_margins(L, returnall=True))
+    gm_head, pm_head, sm_head = (float(np.asarray(a).ravel()[0]) if np.size(a) else float("nan")
+                                 for a in control.stability_margins(L)[:3])
+    delays = [math.radians(p % 360.0) / w for p, w in zip(pm, wgc) if w > 0]
+    return Margins(gain_margin=_finite(gm_head), gain_margins=[_finite(g) for g in gm],
+                   phase_crossovers_rad_s=wpc.tolist(), phase_margin_deg=_finite(pm_head),
+                   phase_margins_deg=pm.tolist(), gain_crossovers_rad_s=wgc.tolist(),
+                   delay_margin_s=(float(min(delays)) if delays else None),
+                   stability_margin=_finite(float(np.min(sm)) if sm.size else sm_head),
+                   gain_interval=exact_gain_interval(lin), gain_interval_dt=exact_gain_interval(lin, dt=True),
+                   delay_steps_dt=exact_delay_steps(lin), dt=lin.dt)
+
+
+# --- nonlinear cross-check ----------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain, delay,
+                  delta_ref, window, step_max, px, py, pth, ps, pk, out_ey):
+    """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""
+    n = L.shape[0] - 1
+    state = state0.copy()
+    nxt = np.empty_like(state)
+    pos = np.empty((n + 1, 2))
+    vel = np.empty(n + 1)
+    trig = np.empty((n + 1, 2))
+    errs = np.zeros(3)
+    stage = np.zeros((5, n + 1))
+    buf = np.full(delay + 1, delta_ref)
+    delta_prev = delta_ref
+    j = 0
+    for k in range(steps):
+        chain_geometry(state, L, v0, pos, vel, trig)
+        j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
+        cmd = controller_dispatch(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, True, sin_psi_max,
+                                  tan_dmax, errs, stage)
+        buf[k % (delay + 1)] = delta_ref + gain * (cmd - delta_ref)
+        cmd_applied = buf[(k + 1) % (delay + 1)] if delay > 0 else buf[0]
+        d_lim = min(max(cmd_applied, -dmax), dmax)  # Eq. (28)
+        delta = delta_prev + min(max(d_lim - delta_prev, -drate * dt), drate * dt)
+        out_ey[k] = errs[0]
+        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+        for i in range(1, n + 1):
+            if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
+                return k + 1
+        state[:] = nxt
+        delta_prev = delta
+    return steps
+
+
+def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float = 240.0,
+                      e_y0_m: float = 1e-5, path: ReferencePath | None = None) -> np.ndarray:
+    """Nonlinear straight-path run with a scaled and/or delayed steering command; returns ``e_y(t)`` (m).
+
+    The chain starts straight and parallel to the path, offset ``e_y0_m`` to the left. The default
+    is 10 micrometres because the loop gain is huge (about 10 deg of steering per mm of ``e_y`` at
+    the paper's gains): a millimetre already drives Eq. (28)'s rate limit and the cascade's
+    ``asin`` saturation, and the run then leaves the (millimetre-sized) basin. The series is cut at a
+    jackknife.
+    """
+    from .simulate import default_initial_state, make_setup
+
+    if path is None:
+        length = abs(cfg.run.v0_m_s) * horizon_s + 20.0
+        path = from_profile("straight-long", [Segment(length, 0.0, 0.0)], cfg.run.path_ds_m)
+    setup = make_setup(cfg, path, "bsrvh")
+    s0 = default_initial_state(setup)
+    s0[1] += e_y0_m
+    steps = int(round(horizon_s / setup.dt))
+    out = np.zeros(steps)
+    k = _run_modified(s0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt,
+                      setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
+                      steps, float(gain), int(delay_steps), 0.0, setup.window, setup.step_max, path.x, path.y,
+                      path.theta, path.s,
+                      path.kappa, out)
+    return out[:k]
+
+
+def growth_rate(e_y: np.ndarray, dt: float, horizon_s: float) -> float:
+    """Fitted exponential rate (1/s) of the envelope of ``|e_y|``: log-ratio of late to middle peaks.
+
+    A run cut short by a jackknife returns ``+inf``.
+    """
+    n = int(round(horizon_s / dt))
+    if e_y.size < n:
+        return float("inf")
+    w = max(1, int(round(20.0 / dt)))  # 20 s windows (several periods of the slow mode)
+    a = np.max(np.abs(e_y[n // 2 - w:n // 2]))
+    b = np.max(np.abs(e_y[n - w:n]))
+    if b < 1e-7 * np.max(np.abs(e_y[:w])):  # decayed into round-off: stable, rate not measurable
+        return float("-inf")
+    return float(math.log(max(b, 1e-300) / max(a, 1e-300)) / ((n - n // 2) * dt))
+
+
+@dataclass(frozen=True)
+class CrossCheck:
+    """Simulated stability limits against the linear prediction."""
+
+    gain_interval_sim: tuple
+    gain_interval_linear: tuple
+    gain_interval_linear_dt: tuple
+    delay_steps_sim: int | None
+    delay_steps_linear: int | None
+    delay_margin_linear_s: float | None
+    dt: float
+    horizon_s: float
+    e_y0_m: float
+
+    def to_dict(self) -> dict:
+        return dict(gain_interval_sim=[_finite(x) for x in self.gain_interval_sim],
+                    gain_interval_linear=[_finite(x) for x in self.gain_interval_linear],
+                    gain_interval_linear_dt=[_finite(x) for x in self.gain_interval_linear_dt],
+                    delay_steps_sim=self.delay_steps_sim, delay_steps_linear=self.delay_steps_linear,
+                    delay_margin_sim_s=None if self.delay_steps_sim is None else self.delay_steps_sim * self.dt,
+                    delay_margin_linear_s=self.delay_margin_linear_s, horizon_s=self.horizon_s, e_y0_m=self.e_y0_m)
+
+
+def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizon_s: float = 240.0,
+               e_y0_m: float = 1e-5, iters: int = 12) -> CrossCheck:
+    """Bisect the gain factor (both sides of 1) and the delay (whole steps) at which the simulation diverges."""
+    m = m or margins(lin)
+    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0
+    path = from_profile("straight-long", [Segment(length, 0.0, 0.0)], cfg.run.path_ds_m)
+
+    def stable(gain=1.0, delay=0):
+        e = simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path)
+        return growth_rate(e, cfg.run.dt_s, horizon_s) < 0.0
+
+    gains = []
+    for k_lin in m.gain_interval_dt:
+        if k_lin is None or not math.isfinite(k_lin):
+            gains.append(None)
+            continue
+        lo, hi = (1.0, k_lin * 1.5) if k_lin > 1 else (1.0, k_lin / 1.5)  # lo stable side, hi unstable side
+        if stable(hi):
+            gains.append(None)
+            continue
+        for _ in range(iters):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        gains.append(math.sqrt(lo * hi))
+    n_lin = m.delay_steps_dt
+    d_sim = None
+    if n_lin is not None:
+        lo, hi = 0, max(2, 2 * n_lin)
+        if not stable(delay=hi):
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (mid, hi) if stable(delay=mid) else (lo, mid)
+            d_sim = hi
+    return CrossCheck(gain_interval_sim=tuple(gains), gain_interval_linear=m.gain_interval,
+                      gain_interval_linear_dt=m.gain_interval_dt, delay_steps_sim=d_sim,
+                      delay_steps_linear=n_lin, delay_margin_linear_s=m.delay_margin_s, dt=cfg.run.dt_s,
+                      horizon_s=horizon_s, e_y0_m=e_y0_m)

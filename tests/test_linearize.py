@@ -1,0 +1,182 @@
+"""Numeric linearisation, Hurwitz verdicts, margins, gain maps and the ``linearize`` CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analysis.cli import main
+from analysis.controllers.bsrvh import bsrvh_law as numba_law
+from analysis.controllers.bsrvh import pack_bsrvh
+from analysis.gainmap import gain_map
+from analysis.kernel import chain_geometry
+from analysis.linearize import find_equilibrium, linearize
+from analysis.margins import crosscheck, growth_rate, margins, simulate_modified
+from analysis.params import ConfigError, load_config
+from analysis.paths import C_RADIUS_M, Segment, from_profile
+from analysis.simulate import simulate
+from analysis.stability import assess
+
+KAPPA_C = 1.0 / C_RADIUS_M
+
+
+def _numba_error_rates(cfg, x, kappa):
+    """Error-state derivative from the simulator's compiled geometry and BS-RVH law (hand-written path frame)."""
+    N = cfg.N
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m])
+    v0 = cfg.run.v0_m_s
+    thr, xr, yr = 0.3, 1.0, 2.0  # any reference point and tangent: kappa enters only through s'
+    th = np.empty(N + 1)
+    th[N] = thr - x[1] + math.pi
+    for i in range(N, 0, -1):
+        th[i - 1] = th[i] + x[2 + N - i]
+    n_r = np.array([-math.sin(thr), math.cos(thr)])
+    t_r = np.array([math.cos(thr), math.sin(thr)])
+    pN = np.array([xr, yr]) + x[0] * n_r
+    p0 = pN + sum(L[i] * np.array([math.cos(th[i]), math.sin(th[i])]) for i in range(1, N + 1))
+    state = np.array([p0[0], p0[1], *th])
+    pos, vel, trig = np.empty((N + 1, 2)), np.empty(N + 1), np.empty((N + 1, 2))
+    chain_geometry(state, L, v0, pos, vel, trig)
+    delta = numba_law(pack_bsrvh(cfg), state, pos, vel, xr, yr, thr, v0, L, True,
+                      np.array([0.0, *[0.99] * N]), 10.0, np.zeros(3), np.zeros((5, N + 1)))
+    rates = [v0 / L[0] * math.tan(delta)] + [vel[i - 1] / L[i] * math.sin(th[i - 1] - th[i]) for i in range(1, N + 1)]
+    p_dot = vel[N] * np.array([math.cos(th[N]), math.sin(th[N])])
+    s_dot = t_r @ p_dot / (1.0 - kappa * x[0])
+    return np.array([n_r @ p_dot, kappa * s_dot - rates[N], *[rates[i - 1] - rates[i] for i in range(N, 0, -1)]])
+
+
+@pytest.mark.parametrize("kappa", [0.0, KAPPA_C, -KAPPA_C])
+def test_jacobian_matches_finite_differences_of_the_compiled_loop(cfg2, kappa):
+    lin = linearize(cfg2, kappa)
+    from analysis.linearize import _compiled, param_vector
+
+    comp = _compiled(2)
+    p = [float(v) for v in param_vector(cfg2, kappa)]
+    rng = np.random.default_rng(42)
+    x_eq = np.array(lin.equilibrium.x)
+    for _ in range(4):
+        x = x_eq + rng.normal(0, [1e-5, 1e-5, 1e-4, 1e-4])
+        J = np.asarray(comp.A(*x, *p), dtype=float)
+        assert np.max(np.abs(np.asarray(comp.f(*x, *p), dtype=float).ravel() - _numba_error_rates(cfg2, x, kappa))) < 1e-9
+        h = 1e-7
+        J_fd = np.column_stack([(_numba_error_rates(cfg2, x + h * e, kappa) - _numba_error_rates(cfg2, x - h * e, kappa))
+                                / (2 * h) for e in np.eye(4)])
+        assert np.max(np.abs(J - J_fd)) < 1e-4 * max(1.0, np.max(np.abs(J)))
+
+
+def test_paper_point_n2(cfg2):
+    lin = linearize(cfg2)
+    lam = lin.eigenvalues_ct
+    assert lam[[0, 2]].real == pytest.approx([-0.8939, -0.0261], abs=1e-4)
+    assert abs(lam[2].imag) == pytest.approx(1.0461, abs=1e-4)
+    assert lin.reduced.eigenvalues.real == pytest.approx([-0.5, -0.5])
+    assert abs(lin.reduced.eigenvalues[0].imag) == pytest.approx(0.4410, abs=1e-4)
+    assert min(m["damping"] for m in lin.modes) < 0.03  # the full chain is barely damped; Eq. (23) says 0.75
+    assert np.allclose(lin.A_ol + lin.B @ lin.K, lin.A, atol=1e-10)
+
+
+def test_state_space_objects(cfg2):
+    import control
+
+    lin = linearize(cfg2, KAPPA_C)
+    assert np.allclose(np.sort_complex(control.poles(lin.ss_closed())), np.sort_complex(lin.eigenvalues_ct), atol=1e-8)
+    cl = control.feedback(lin.loop(), 1)  # negative unit feedback of L = -K (sI - A_ol)^-1 B
+    assert np.allclose(np.sort_complex(control.poles(cl)), np.sort_complex(lin.eigenvalues_ct), atol=1e-6)
+    assert np.allclose(np.sort_complex(control.poles(lin.ss_closed(dt=True))), np.sort_complex(lin.eigenvalues_dt))
+
+
+@pytest.mark.parametrize("kappa", [KAPPA_C, -KAPPA_C])
+def test_equilibrium_matches_long_circle_simulation(cfg2, kappa):
+    path = from_profile("circle", [Segment(5.0, 0.0, 0.0), Segment(12.0, 0.0, kappa),
+                                   Segment(3 * 2 * math.pi / abs(kappa), kappa, kappa)], cfg2.run.path_ds_m)
+    res = simulate(cfg2, path)
+    assert res.metrics.status == "completed"
+    eq = find_equilibrium(cfg2, kappa)
+    steady = slice(res.e_y.size // 2, None)  # average over the steady part (reference-point chatter)
+    assert np.mean(res.e_y[steady]) == pytest.approx(eq.e_y_m, rel=0.02)
+    assert np.mean(res.psi[steady, 1:], axis=0) == pytest.approx(list(eq.psi_rad), rel=0.02)
+    assert np.sign(eq.e_y_m) == -np.sign(kappa)  # no curvature feed-forward: the offset points outward
+
+
+def test_equilibrium_agrees_with_independent_closed_form(cfg2):
+    cc = pytest.importorskip("analysis.casadi_check")
+    other = cc.closed_form_equilibrium(cfg2, KAPPA_C)
+    assert np.allclose(find_equilibrium(cfg2, KAPPA_C).x, other, atol=1e-10)
+
+
+def test_no_unsaturated_equilibrium_is_a_config_error(cfg2):
+    with pytest.raises(ConfigError, match="no unsaturated equilibrium"):
+        find_equilibrium(cfg2, 1.0)
+    with pytest.raises(ConfigError):
+        find_equilibrium(cfg2, float("inf"))
+
+
+def test_stability_verdict_unstable_gains(cfg2):
+    """K_psi1 = 1 violates the full chain's Routh row 3 (Eq. 23 alone still says stable)."""
+    lin = linearize(cfg2, gains={"K_psi1": 1.0})
+    v = assess(lin, cfg=cfg2.with_overrides({"bsrvh": {"K_psi": [1.0, 1.0]}}))
+    assert v.verdict == "unstable" and not v.routh_hurwitz and v.agree
+    assert np.all(lin.reduced.eigenvalues.real < 0)
+    # ... and the nonlinear simulation diverges from a 10 micrometre offset
+    cfg = cfg2.with_overrides({"bsrvh": {"K_psi": [1.0, 1.0]}})
+    assert growth_rate(simulate_modified(cfg, horizon_s=120.0), cfg.run.dt_s, 120.0) > 0
+
+
+@pytest.mark.xfail(strict=True, reason="shown failing: the analysis finds K_psi1 = 1 (others as the paper) unstable")
+def test_hurwitz_check_fails_for_unstable_gains(cfg2):
+    assert linearize(cfg2, gains={"K_psi1": 1.0}).hurwitz
+
+
+@pytest.mark.parametrize("gx,gy", [("K_head", "K_psi1"), ("K_psi2", "K_psi1"), ("K_ct", "K_soft")])
+def test_gain_map_routh_agrees_with_eigenvalues(cfg2, gx, gy):
+    gm = gain_map(cfg2, gx, gy, (0.05, 3.0), (0.05, 4.0), n=25)
+    assert gm.disagreements_off_boundary == 0
+    assert gm.agreement >= 0.99
+    assert gm.paper_point_stable
+
+
+def test_margins_and_simulation_crosscheck(cfg2):
+    lin = linearize(cfg2)
+    m = margins(lin)
+    assert m.gain_margin == pytest.approx(0.9221, abs=1e-3)  # a LOWER gain margin: the open loop is unstable
+    assert m.gain_interval[0] == pytest.approx(m.gain_margin, rel=1e-6) and m.gain_interval[1] is None
+    assert m.delay_margin_s == pytest.approx(0.469, abs=2e-3)
+    cc = crosscheck(cfg2, lin, m)
+    assert cc.gain_interval_sim[0] == pytest.approx(m.gain_interval_dt[0], rel=0.01)
+    assert abs(cc.delay_steps_sim - m.delay_steps_dt) <= 1
+    assert abs(cc.delay_steps_sim * cfg2.run.dt_s - m.delay_margin_s) < 0.05
+
+
+def test_cli_json(capsys):
+    assert main(["linearize", "--equilibrium", "curvature", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("eigenvalues_ct", "eigenvalues_dt", "hurwitz", "equilibrium", "reduced_eq23", "margins"):
+        assert key in d
+    assert {"e_y_m", "delta_deg", "psi_deg"} <= set(d["equilibrium"])
+    assert {"coefficients", "eigenvalues"} <= set(d["reduced_eq23"])
+    assert {"gain_margin", "phase_margin_deg", "delay_margin_s"} <= set(d["margins"])
+    assert d["hurwitz"] is True and d["equilibrium"]["e_y_m"] < 0
+
+
+@pytest.mark.parametrize("argv", [["linearize", "--curvature", "0.1"],
+                                  ["linearize", "--equilibrium", "curvature", "--curvature", "1.0"],
+                                  ["linearize", "--equilibrium", "curvature", "--curvature", "nan"]])
+def test_cli_bad_input(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("bsrvh: error:") and "\n" not in err
+
+
+@pytest.mark.slow
+def test_carried_over_n3_gains_are_unstable():
+    from importlib import resources
+
+    cfg = load_config(resources.files("analysis.data") / "carried_over_n3.toml", 3)
+    for kappa in (0.0, KAPPA_C, -KAPPA_C):
+        v = assess(linearize(cfg, kappa))
+        assert v.verdict == "unstable" and v.agree
+    tuned = assess(linearize(load_config(trailers=3)))
+    assert tuned.verdict == "stable" and tuned.agree
