@@ -6,6 +6,7 @@ marked slow; CI still runs it as part of the test command.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -17,8 +18,10 @@ ROOT = Path(__file__).resolve().parents[1]
 NB_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NB_DIR.glob("*.ipynb"))
 EXPECTED = {"gain_margins.ipynb", "derivation.ipynb", "region_of_attraction.ipynb"}
-#: Per-notebook execution limit, s (each should take well under 30 s; the machine is shared).
-TIMEOUT_S = 180
+#: Per-cell execution limit, s (each notebook takes 4-13 s here; the machine is shared). Override with
+#: BSRVH_NB_TIMEOUT. Under heavy load we saw nbclient wait out the whole limit once for a late IOPub
+#: idle message (the cell had finished), so the limit is kept well below minutes.
+TIMEOUT_S = int(os.environ.get("BSRVH_NB_TIMEOUT", "90"))
 
 
 def test_expected_notebooks_exist():
