@@ -62,9 +62,10 @@ class Margins:
     gain_interval_dt: tuple
     delay_steps_dt: int | None
     dt: float
+    nominal_stable: bool
 
     def to_dict(self) -> dict:
-        return dict(gain_margin=self.gain_margin, gain_margins=self.gain_margins,
+        return dict(nominal_stable=self.nominal_stable, gain_margin=self.gain_margin, gain_margins=self.gain_margins,
                     phase_crossovers_rad_s=self.phase_crossovers_rad_s, phase_margin_deg=self.phase_margin_deg,
                     phase_margins_deg=self.phase_margins_deg, gain_crossovers_rad_s=self.gain_crossovers_rad_s,
                     delay_margin_s=self.delay_margin_s, stability_margin=self.stability_margin,
@@ -146,7 +147,11 @@ def exact_delay_steps(lin: Linearization, n_max: int = 400) -> int | None:
 
 
 def margins(lin: Linearization) -> Margins:
-    """Gain, phase and delay margins of ``lin``'s loop via ``control.stability_margins``."""
+    """Gain, phase and delay margins of ``lin``'s loop via ``control.stability_margins``.
+
+    If the nominal loop is not Hurwitz (``nominal_stable`` False) the margins are reported as
+    python-control computes them but mean nothing; the exact interval is ``(nan, nan)``.
+    """
     import control
 
     L = lin.loop()
@@ -161,7 +166,7 @@ def margins(lin: Linearization) -> Margins:
                    delay_margin_s=(float(min(delays)) if delays else None),
                    stability_margin=_finite(float(np.min(sm)) if sm.size else sm_head),
                    gain_interval=exact_gain_interval(lin), gain_interval_dt=exact_gain_interval(lin, dt=True),
-                   delay_steps_dt=exact_delay_steps(lin), dt=lin.dt)
+                   delay_steps_dt=exact_delay_steps(lin), dt=lin.dt, nominal_stable=lin.hurwitz)
 
 
 # --- nonlinear cross-check ----------------------------------------------------------------------------
@@ -169,7 +174,7 @@ def margins(lin: Linearization) -> Margins:
 
 @njit(cache=True)
 def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain, delay,
-                  delta_ref, window, step_max, px, py, pth, ps, pk, out_ey):
+                  delta_ref, window, step_max, px, py, pth, ps, pk, out_ey, out_delta):
     """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""
     n = L.shape[0] - 1
     state = state0.copy()
@@ -192,6 +197,7 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
         d_lim = min(max(cmd_applied, -dmax), dmax)  # Eq. (28)
         delta = delta_prev + min(max(d_lim - delta_prev, -drate * dt), drate * dt)
         out_ey[k] = errs[0]
+        out_delta[k] = delta - delta_ref
         euler_step(state, L, v0, delta, dt, vel, trig, nxt)
         for i in range(1, n + 1):
             if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
@@ -202,8 +208,10 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
 
 
 def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float = 240.0,
-                      e_y0_m: float = 1e-5, path: ReferencePath | None = None) -> np.ndarray:
-    """Nonlinear straight-path run with a scaled and/or delayed steering command; returns ``e_y(t)`` (m).
+                      e_y0_m: float = 1e-5, path: ReferencePath | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Nonlinear straight-path run with a scaled and/or delayed steering command.
+
+    Returns ``(e_y, delta)``: lateral error (m) and applied steering angle (rad) per step.
 
     The chain starts straight and parallel to the path, offset ``e_y0_m`` to the left. The default
     is 10 micrometres because the loop gain is huge (about 10 deg of steering per mm of ``e_y`` at
@@ -221,16 +229,17 @@ def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, hori
     s0[1] += e_y0_m
     steps = int(round(horizon_s / setup.dt))
     out = np.zeros(steps)
+    out_d = np.zeros(steps)
     k = _run_modified(s0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt,
                       setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
                       steps, float(gain), int(delay_steps), 0.0, setup.window, setup.step_max, path.x, path.y,
                       path.theta, path.s,
-                      path.kappa, out)
-    return out[:k]
+                      path.kappa, out, out_d)
+    return out[:k], out_d[:k]
 
 
 def growth_rate(e_y: np.ndarray, dt: float, horizon_s: float) -> float:
-    """Fitted exponential rate (1/s) of the envelope of ``|e_y|``: log-ratio of late to middle peaks.
+    """Exponential rate (1/s) of the envelope of ``|e_y|`` (or any signal): log-ratio of late to middle peaks.
 
     A run cut short by a jackknife returns ``+inf``.
     """
@@ -276,8 +285,9 @@ def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizo
     path = from_profile("straight-long", [Segment(length, 0.0, 0.0)], cfg.run.path_ds_m)
 
     def stable(gain=1.0, delay=0):
-        e = simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path)
-        return growth_rate(e, cfg.run.dt_s, horizon_s) < 0.0
+        # both signals: a fast (delay-induced) mode shows in the steering long before it shows in e_y
+        return all(growth_rate(s, cfg.run.dt_s, horizon_s) < 0.0
+                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path))
 
     gains = []
     for k_lin in m.gain_interval_dt:

@@ -122,7 +122,7 @@ def test_stability_verdict_unstable_gains(cfg2):
     assert np.all(lin.reduced.eigenvalues.real < 0)
     # ... and the nonlinear simulation diverges from a 10 micrometre offset
     cfg = cfg2.with_overrides({"bsrvh": {"K_psi": [1.0, 1.0]}})
-    assert growth_rate(simulate_modified(cfg, horizon_s=120.0), cfg.run.dt_s, 120.0) > 0
+    assert growth_rate(simulate_modified(cfg, horizon_s=120.0)[0], cfg.run.dt_s, 120.0) > 0
 
 
 @pytest.mark.xfail(strict=True, reason="shown failing: the analysis finds K_psi1 = 1 (others as the paper) unstable")
