@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from derivations.error_dynamics import error_dynamics, full_chain_charpoly, hurwitz_conditions, routh_array
+from derivations.error_dynamics import error_dynamics, full_chain_charpoly, hurwitz_conditions
 
 from .linearize import Linearization, param_vector
 from .params import Config
@@ -83,15 +83,26 @@ class StabilityVerdict:
 
 
 def routh_first_column(coeffs) -> np.ndarray:
-    """Numeric Routh first column of a real polynomial (via :func:`derivations.error_dynamics.routh_array`).
+    """Numeric Routh first column of a real polynomial (highest power first), in floating point.
+
+    Same recursion as :func:`derivations.error_dynamics.routh_array`, vectorised over a row; a zero
+    pivot gives ``inf``/``nan`` entries (read as "not strictly Hurwitz") instead of raising.
 
     Examples
     --------
     >>> routh_first_column([1.0, 2.0, 3.0, 10.0]).tolist()
     [1.0, 2.0, -2.0, 10.0]
     """
-    rows = routh_array([sp.Float(float(c), 30) for c in coeffs])
-    return np.array([complex(r[0]).real for r in rows], dtype=float)
+    c = np.asarray(coeffs, dtype=float)
+    n = c.size - 1
+    rows = np.zeros((n + 1, n // 2 + 2))
+    rows[0, :c[0::2].size] = c[0::2]
+    rows[1, :c[1::2].size] = c[1::2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(2, n + 1):
+            a, b = rows[k - 2], rows[k - 1]
+            rows[k, :-1] = (b[0] * a[1:] - a[0] * b[1:]) / b[0]
+    return rows[:, 0].copy()
 
 
 @lru_cache(maxsize=None)
