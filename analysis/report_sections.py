@@ -200,6 +200,31 @@ def _error_coordinate_table(ctx: Context, sec: Section, cases: list) -> None:
     sec.data["error_coordinates"] = data
 
 
+def _linear_cases(ctx: Context) -> list:
+    """(label, Config) of the linear analysis: each configured N, plus the N = 2 gains carried over to N = 3."""
+    cases = [(f"N = {n}" + (" (embedded, tuned)" if n == 3 else " (paper gains)"), ctx.cfgs[n]) for n in sorted(ctx.cfgs)]
+    if 3 in ctx.cfgs:
+        cases.append(("N = 3 (N = 2 gains carried over)", _carried_over_n3()))
+    return cases
+
+
+def _gain_map(ctx: Context, sec: Section) -> None:
+    gm = optional_module("analysis.gainmap")
+    if gm is None:
+        sec.text("Gain-space Hurwitz maps (analysis/gainmap.py, issue #4): not available in this build.")
+        return
+    maps = {}
+    for n in sorted(ctx.cfgs):
+        g = gm.gain_map(ctx.cfgs[n], "K_head", "K_psi1", (0.05, 5.0), (0.1, 10.0), n=61)
+        d = g.to_dict(data=False)
+        maps[str(n)] = d
+        sec.figure(ctx.fig(g.plot(None), f"gainmap_N{n}_khead_kpsi1.png"),
+                   f"N = {n}: Hurwitz region over (K_head, K_psi1), other gains as configured, configured point marked; "
+                   f"stable fraction {fmt(d['stable_fraction'], 3)}, Routh vs eigenvalue agreement "
+                   f"{fmt(d['agreement'], 4)} (GainMap.plot)")
+    sec.data["gain_maps"] = maps
+
+
 def _linearization(ctx: Context) -> Section:
     title = "Linearisation and Hurwitz (Eq. 23 against the full chain)"
     tune = optional_module("analysis.tune")
@@ -210,9 +235,7 @@ def _linearization(ctx: Context) -> Section:
              "equilibrium (analysis.tune.linear_margins, central differences of the compiled kinematics and law; "
              "N + 2 eigenvalues). Eq. (23): the paper's reduced terminal-trailer polynomial "
              "lambda^2 + K_head lambda + u_N K_head c, c = K_ct / (K_soft + |v0|), u_N = |v0| on the straight path.")
-    cases = [(f"N = {n}" + (" (embedded, tuned)" if n == 3 else " (paper gains)"), ctx.cfgs[n]) for n in sorted(ctx.cfgs)]
-    if 3 in ctx.cfgs:
-        cases.append(("N = 3 (N = 2 gains carried over)", _carried_over_n3()))
+    cases = _linear_cases(ctx)
     rows, data = [], {}
     for label, cfg in cases:
         m = tune.linear_margins(cfg)
@@ -231,9 +254,7 @@ def _linearization(ctx: Context) -> Section:
               "Straight path. Curvature equilibria: eigenvalues in the region-of-attraction section (CasADi AD Jacobian).")
     sec.data = data
     _error_coordinate_table(ctx, sec, cases)
-    gm = optional_module("analysis.gainmap")
-    if gm is None:
-        sec.text("Gain-space Hurwitz maps (analysis/gainmap.py, issue #4): not available in this build.")
+    _gain_map(ctx, sec)
     return sec
 
 
@@ -255,10 +276,25 @@ def _margins(ctx: Context) -> Section:
                      fmt(m["stability_margin"], 4)])
     sec.table(["case", "min loop gain", "max loop gain", "phase margin [deg]", "crossover [rad/s]",
                "stability margin"], rows)
-    state = "not available in this build" if optional_module("analysis.margins") is None else \
-        "present in this build but not yet shown in this report"
-    sec.text(f"Delay margins and their nonlinear-simulation cross-checks (analysis/margins.py, issue #4): {state}.")
     sec.data = {k: v["margins"] for k, v in lin.items()}
+    mg, lz = optional_module("analysis.margins"), optional_module("analysis.linearize")
+    if mg is None or lz is None:
+        sec.text("Delay margins and their nonlinear-simulation cross-checks (analysis/margins.py, issue #4): not "
+                 "available in this build.")
+        return sec
+    rows, data = [], {}
+    for label, cfg in _linear_cases(ctx):
+        d = mg.margins(lz.linearize(cfg)).to_dict()
+        data[label] = d
+        rows.append([label, "yes" if d["nominal_stable"] else "NO", fmt(d["gain_margins"], 4),
+                     fmt(d["phase_margins_deg"], 4), fmt(d["delay_margin_s"], 4), fmt(d["gain_interval"], 4),
+                     fmt(d["gain_interval_dt"], 4), fmt(d["delay_margin_dt_s"], 3), fmt(d["stability_margin"], 4)])
+    sec.table(["case", "stable", "gain margins", "phase margins [deg]", "delay margin [s]", "exact gain interval (CT)",
+               "gain interval (Euler, dt)", "delay tolerated (Euler) [s]", "stability margin"], rows,
+              "analysis.margins.margins on analysis.linearize (straight path): python-control margins of "
+              "L = -K (sI - A_ol)^-1 B and the exact gain/delay limits. A gain margin below 1 is a lower margin (the "
+              "open loop is unstable). The nonlinear-simulation cross-checks are in `bsrvh linearize`.")
+    sec.data["issue4"] = data
     return sec
 
 
