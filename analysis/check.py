@@ -130,7 +130,7 @@ def _eq23_checks() -> list:
         return []
     import sympy as sp
 
-    red = reduced_terminal_model()
+    red = reduced_terminal_model(2)
     r = sp.simplify(sp.expand(red.charpoly - red.eq23))
     return [Check("symbolic.eq23", r == 0, str(red.charpoly), str(red.eq23), {"model": "reduced terminal trailer"})]
 
@@ -180,7 +180,10 @@ def _model(cfg: Config):
 
 
 def _hurwitz_checks(cfg: Config) -> list:
+    """Full-chain verdicts from issue #4's sympy linearisation, cross-checked with the CasADi AD loop."""
+    from .linearize import linearize
     from .paths import BUILTIN_PATHS, builtin_path
+    from .stability import assess
 
     curvatures = [("straight", 0.0)]
     for name in BUILTIN_PATHS:
@@ -189,10 +192,14 @@ def _hurwitz_checks(cfg: Config) -> list:
             curvatures += [(f"{name}.kappa_max_left", k), (f"{name}.kappa_max_right", -k)]
     out = []
     for label, kappa in curvatures:
-        v = closed_loop_verdict(cfg, kappa)
-        out.append(Check(f"hurwitz.{label}", v.verdict == "stable", v.max_real_part, f"< -{v.tolerance:g}",
-                         {"kappa_inv_m": kappa, "verdict": v.verdict, "equilibrium": v.equilibrium,
-                          "eigenvalues": [complex(e) for e in v.eigenvalues]}))
+        v = assess(linearize(cfg, kappa), cfg=cfg)
+        ad = closed_loop_verdict(cfg, kappa)  # independent: CasADi AD of the saturated loop
+        ok = v.verdict == "stable" and v.agree and ad.verdict == v.verdict
+        out.append(Check(f"hurwitz.{label}", ok, v.max_real_part, f"< -{v.tolerance:g}",
+                         {"kappa_inv_m": kappa, "verdict": v.verdict, "eigenvalues": v.eigenvalues,
+                          "routh_first_column": v.routh_first_column, "routh_source": v.routh_source,
+                          "routh_agrees": v.agree, "spectral_radius_dt": v.spectral_radius_dt,
+                          "casadi_max_real_part": ad.max_real_part}))
     return out
 
 
