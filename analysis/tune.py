@@ -131,10 +131,18 @@ def straight_eigenvalues(cfg: Config, cparams: np.ndarray | None = None) -> np.n
 def _issue4_eigenvalues() -> EigenFn | None:
     """The issue-4 linear analysis, if it has landed with a usable entry point (else ``None``)."""
     try:
-        from . import stability  # noqa: F401
-    except ImportError:
+        from .linearize import linearize
+    except ImportError:  # pragma: no cover - issue 4 has landed
         return None
-    return None  # wired in once its public API is settled; see docs/three_trailers.md
+
+    def eig(cfg: Config, cparams: np.ndarray | None = None) -> np.ndarray:
+        if cparams is not None:
+            cp = np.asarray(cparams, dtype=float)
+            cfg = cfg.with_overrides({"bsrvh": {"K_ct": float(cp[0]), "K_soft": float(cp[1]), "K_head": float(cp[2]),
+                                                "K_psi": [float(v) for v in cp[3:]]}})
+        return linearize(cfg, 0.0).eigenvalues_ct
+
+    return eig
 
 
 def closed_loop_eigenvalues(cfg: Config, cparams: np.ndarray | None = None) -> np.ndarray:

@@ -167,3 +167,12 @@ def test_reproduce_has_table3_rows(tmp_path):
     for r in rows:
         assert r["paper"] == TABLE3[r["path"]] and len(r["psi_max_deg"]) == 3
     assert (tmp_path / "fig8_bsrvh_N3.png").stat().st_size > 10_000
+
+
+def test_linear_filter_is_issue4_linearisation_and_agrees_with_finite_differences(cfg2):
+    """The tuner's filter uses the sympy linearisation; a central-difference Jacobian agrees (1e-5 1/s)."""
+    from analysis.tune import closed_loop_eigenvalues, straight_eigenvalues
+
+    a = np.sort_complex(closed_loop_eigenvalues(cfg2))
+    b = np.sort_complex(straight_eigenvalues(cfg2))
+    assert np.max(np.abs(a - b)) < 1e-5
