@@ -70,3 +70,18 @@ def test_validate_result():
     d = v.to_dict()
     assert d["jacobian_max_abs_diff"] < 1e-10 and d["equilibrium_max_abs_diff"] < 1e-12
     assert abs(v.observed_order - 1.0) < 0.1
+
+
+@pytest.mark.parametrize("N,kappa", [(2, 1 / 15.5), (2, -1 / 15.5), (2, 1 / 25.6), (3, 1 / 15.5)])
+def test_rootfinder_matches_issue4_closed_form(N, kappa):
+    """CasADi's Newton rootfinder on the saturated loop = derivations/equilibria.py's steady turn (1e-10)."""
+    import numpy as np
+
+    from analysis.closed_loop import ClosedLoop
+    from analysis.linearize import find_equilibrium
+    from analysis.params import load_config
+
+    cfg = load_config(trailers=N)
+    eq = find_equilibrium(cfg, kappa)
+    x_root = ClosedLoop(cfg).equilibrium(kappa)
+    assert np.max(np.abs(np.asarray(eq.x) - x_root)) < 1e-10
