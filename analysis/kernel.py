@@ -36,7 +36,7 @@ __all__ = ["chain_geometry", "cos_psi", "euler_step", "heading_rates", "hitch_an
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Eq. (1), angle wrapped to [-pi, pi], rad.
 
@@ -48,7 +48,7 @@ def wrap(a: float) -> float:
     return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray,
                    trig: np.ndarray) -> None:
     """Axle positions, velocities and heading trigonometry of every body, in place.
@@ -73,19 +73,19 @@ def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray,
         vel[i] = vel[i - 1] * (trig[i - 1, 0] * c + trig[i - 1, 1] * s)  # cos(theta_{i-1} - theta_i)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sin_psi(trig: np.ndarray, i: int) -> float:
     """``sin psi_i = sin(theta_{i-1} - theta_i)`` from the heading trigonometry."""
     return trig[i - 1, 1] * trig[i, 0] - trig[i - 1, 0] * trig[i, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cos_psi(trig: np.ndarray, i: int) -> float:
     """``cos psi_i = cos(theta_{i-1} - theta_i)`` from the heading trigonometry."""
     return trig[i - 1, 0] * trig[i, 0] + trig[i - 1, 1] * trig[i, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def heading_rates(L: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig: np.ndarray,
                   out: np.ndarray) -> None:
     """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place."""
@@ -95,7 +95,7 @@ def heading_rates(L: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig:
         out[i] = vel[i - 1] / L[i] * sin_psi(trig, i)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def hitch_angles(state: np.ndarray, out: np.ndarray) -> None:
     """Wrapped hitch angles ``out[i] = psi_i`` (rad) for i = 1..N; ``out[0] = 0``."""
     n = state.shape[0] - 3
@@ -104,7 +104,7 @@ def hitch_angles(state: np.ndarray, out: np.ndarray) -> None:
         out[i] = wrap(state[1 + i] - state[2 + i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def euler_step(state: np.ndarray, L: np.ndarray, v0: float, delta: float, dt: float, vel: np.ndarray,
                trig: np.ndarray, out: np.ndarray) -> None:
     """One explicit-Euler step of Section 3.2: tractor position and all headings, into ``out``.
@@ -119,7 +119,7 @@ def euler_step(state: np.ndarray, L: np.ndarray, v0: float, delta: float, dt: fl
         out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * sin_psi(trig, i)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int, window: int,
                       step_max: float) -> int:
     """Reference-point rule: the nearest path point among ``j_prev .. j_prev + window`` (monotone).
@@ -154,7 +154,7 @@ def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_pr
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nearest_in_window_bruteforce(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int,
                                  window: int) -> int:
     """The reference definition of :func:`nearest_in_window` (every point evaluated)."""

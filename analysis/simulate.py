@@ -102,14 +102,14 @@ def default_initial_state(setup: SimSetup) -> np.ndarray:
     return np.array([x0, y0, *([th] * (setup.N + 1))], dtype=np.float64)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _steer(delta_cmd: float, delta_prev: float, delta_max: float, rate_dt: float) -> float:
     """Eq. (28): angle limit, then rate limit relative to the previous applied angle."""
     d_lim = min(max(delta_cmd, -delta_max), delta_max)
     return delta_prev + min(max(d_lim - delta_prev, -rate_dt), rate_dt)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
     """Any ``|psi_i| >= psi_jk``, tested as ``cos psi_i <= cos psi_jk`` (equivalent on [0, pi])."""
     for i in range(1, trig.shape[0]):
@@ -118,7 +118,7 @@ def _jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, window,
             step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage):
     """Steps 2-3 of the module docstring for a state whose geometry is already in pos/vel/trig."""
@@ -129,7 +129,7 @@ def _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max
     return j, cmd, _steer(cmd, delta_prev, dmax, drate * dt)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
                   cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
                   rec_state, rec_cmd, rec_delta, rec_err, rec_stage, rec_j, rec_vel):
@@ -169,7 +169,7 @@ def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max
         delta_prev = delta
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
                cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
                out_status, out_steps, out_sum_ey2, out_psi_max, out_dsat_max, out_j, out_state, out_delta):

@@ -54,7 +54,7 @@ def controller_spec(name: str) -> ControllerSpec:
     return CONTROLLERS[key]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
             px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float,
             L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,

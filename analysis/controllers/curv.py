@@ -49,7 +49,7 @@ __all__ = ["articulation_gains", "curv_law", "pack_curv"]
 _NGAIN = 12  # offset of K_1..K_N in cparams
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curv_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, px: np.ndarray,
              py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float, L: np.ndarray,
              reverse: bool, tan_delta_max: float, errs: np.ndarray, stage: np.ndarray) -> float:

@@ -42,7 +42,7 @@ __all__ = ["dse_law", "pack_dse"]
 _NSCHED = 3  # offset of the schedule block in cparams
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dse_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, px: np.ndarray,
             py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float, L: np.ndarray,
             reverse: bool, tan_delta_max: float, errs: np.ndarray, stage: np.ndarray) -> float:

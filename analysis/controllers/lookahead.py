@@ -32,13 +32,13 @@ def pack_schedule(cfg) -> list:
     return [la.lambda_min, la.lambda_max, la.kappa_weight_m, la.psi_weight_per_rad]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def travel_heading(theta: float, reverse: bool) -> float:
     """Heading of the travel direction (rad): ``wrap(theta + pi)`` in reverse, Eq. (14)."""
     return wrap(theta + math.pi) if reverse else wrap(theta)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def schedule_lambda(sched: np.ndarray, kappa_ref: float, state: np.ndarray) -> float:
     """The bounded curvature-articulation scheduling term lambda_d (-)."""
     n = state.shape[0] - 3
@@ -51,13 +51,13 @@ def schedule_lambda(sched: np.ndarray, kappa_ref: float, state: np.ndarray) -> f
     return min(max(lam, sched[0]), sched[1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lookahead_length(l_min: float, multiplier: float, lam: float) -> float:
     """Eq. (29): ``max(L_min, multiplier * lambda_d * L_min)`` (m)."""
     return max(l_min, multiplier * lam * l_min)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nearest_between(x: float, y: float, px: np.ndarray, py: np.ndarray, lo: int, hi: int) -> int:
     """Index of the path point nearest to ``(x, y)`` among ``lo..hi`` (clipped to the path)."""
     n = px.shape[0]
@@ -73,7 +73,7 @@ def nearest_between(x: float, y: float, px: np.ndarray, py: np.ndarray, lo: int,
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def path_point_ahead(px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray, k: int,
                      dist: float) -> tuple:
     """The path point ``dist`` m of arc length after index ``k``: ``(x, y, theta, index)``.
@@ -94,7 +94,7 @@ def path_point_ahead(px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.nda
             pth[m] + f * (pth[m + 1] - pth[m]), m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def path_errors(x: float, y: float, beta: float, px: np.ndarray, py: np.ndarray, pth: np.ndarray,
                 k: int) -> tuple:
     """Eqs. (13)-(14) at path index ``k``: ``(e_y (m), e_theta (rad))`` of a point with travel heading beta."""
@@ -103,7 +103,7 @@ def path_errors(x: float, y: float, beta: float, px: np.ndarray, py: np.ndarray,
     return e_y, wrap(thr - beta)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pure_pursuit_curvature(x: float, y: float, beta: float, tx: float, ty: float) -> float:
     """Pure-pursuit travel curvature ``2 sin(alpha) / l`` (1/m) towards the target ``(tx, ty)``."""
     dx = tx - x
