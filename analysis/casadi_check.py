@@ -38,7 +38,7 @@ from scipy.optimize import brentq
 
 from .closed_loop import ClosedLoop, absolute_from_error, error_from_absolute, lambdified_jacobian, project
 from .controllers.bsrvh import bsrvh_law, pack_bsrvh
-from .kernel import chain_geometry, euler_step
+from .kernel import chain_geometry, euler_step, scratch
 from .params import Config, ConfigError
 
 __all__ = ["ValidationResult", "closed_form_equilibrium", "cvodes_run", "euler_run", "validate"]
@@ -102,12 +102,7 @@ def _euler_run(state0, L, v0, cparams, sin_psi_max, tan_dmax, reverse, kappa, dt
     """Explicit Euler with the simulator's kernels, exact projection, no steering-rate limit."""
     n = L.shape[0] - 1
     state = state0.copy()
-    nxt = np.empty_like(state)
-    pos = np.empty((n + 1, 2))
-    vel = np.empty(n + 1)
-    trig = np.empty((n + 1, 2))
-    errs = np.zeros(3)
-    stage = np.zeros((5, n + 1))
+    nxt, pos, vel, trig, errs, stage = scratch(state)
     for _ in range(nsteps):
         chain_geometry(state, L, v0, pos, vel, trig)
         xr, yr, thr = project(pos[n, 0], pos[n, 1], kappa)

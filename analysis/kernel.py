@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_geometry", "cos_psi", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
+__all__ = ["chain_geometry", "cos_psi", "scratch", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
            "nearest_in_window_bruteforce", "sin_psi", "wrap"]
 
 
@@ -71,6 +71,18 @@ def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray,
         pos[i, 0] = pos[i - 1, 0] - L[i] * c
         pos[i, 1] = pos[i - 1, 1] - L[i] * s
         vel[i] = vel[i - 1] * (trig[i - 1, 0] * c + trig[i - 1, 1] * s)  # cos(theta_{i-1} - theta_i)
+
+
+@njit(cache=True, error_model="numpy")
+def scratch(state: np.ndarray):
+    """Work arrays of one simulation loop for ``state = [x0, y0, theta_0..theta_N]``.
+
+    Returns ``(nxt, pos, vel, trig, errs, stage)``: next state, axle positions (N+1, 2), velocities
+    (N+1), heading (cos, sin) (N+1, 2), controller errors (3) and stage diagnostics (5, N+1).
+    """
+    n = state.shape[0] - 3
+    return (np.empty_like(state), np.empty((n + 1, 2)), np.empty(n + 1), np.empty((n + 1, 2)), np.zeros(3),
+            np.zeros((5, n + 1)))
 
 
 @njit(cache=True, error_model="numpy")

@@ -37,7 +37,7 @@ from numba import njit
 
 from .controllers import control as controller_dispatch
 from .controllers import controller_spec
-from .kernel import chain_geometry, euler_step, nearest_in_window, wrap
+from .kernel import chain_geometry, euler_step, nearest_in_window, scratch, wrap
 from .linearize import Linearization
 from .params import Config
 from .paths import ReferencePath, Segment, from_profile
@@ -178,12 +178,7 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
     """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""
     n = L.shape[0] - 1
     state = state0.copy()
-    nxt = np.empty_like(state)
-    pos = np.empty((n + 1, 2))
-    vel = np.empty(n + 1)
-    trig = np.empty((n + 1, 2))
-    errs = np.zeros(3)
-    stage = np.zeros((5, n + 1))
+    nxt, pos, vel, trig, errs, stage = scratch(state)
     buf = np.full(delay + 1, delta_ref)
     delta_prev = delta_ref
     j = 0

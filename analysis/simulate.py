@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import control, controller_spec
-from .kernel import chain_geometry, cos_psi, euler_step, nearest_in_window, sin_psi
+from .kernel import chain_geometry, cos_psi, euler_step, nearest_in_window, scratch, sin_psi
 from .metrics import STATUS_NAMES, RunMetrics, metrics_from_series
 from .params import Config, ConfigError
 from .paths import ReferencePath
@@ -135,12 +135,7 @@ def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max
                   rec_state, rec_cmd, rec_delta, rec_err, rec_stage, rec_j, rec_vel):
     n = L.shape[0] - 1
     state = state0.copy()
-    nxt = np.empty_like(state)
-    pos = np.empty((n + 1, 2))
-    vel = np.empty(n + 1)
-    trig = np.empty((n + 1, 2))
-    errs = np.zeros(3)
-    stage = np.zeros((5, n + 1))
+    nxt, pos, vel, trig, errs, stage = scratch(state)
     j = 0
     delta_prev = delta0
     k = 0
@@ -181,12 +176,7 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
     for b in prange(B):
         cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
         state = states0[b].copy()
-        nxt = np.empty_like(state)
-        pos = np.empty((n + 1, 2))
-        vel = np.empty(n + 1)
-        trig = np.empty((n + 1, 2))
-        errs = np.zeros(3)
-        stage = np.zeros((5, n + 1))
+        nxt, pos, vel, trig, errs, stage = scratch(state)
         # max |psi_i| is tracked as the (cos, sin) pair with the smallest cos: exact, no atan2 per step
         c_min = np.full(n + 1, 2.0)
         s_at = np.zeros(n + 1)
