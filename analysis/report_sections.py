@@ -144,9 +144,22 @@ def _equilibria(ctx: Context) -> Section:
         data[str(n)] = v.equilibria
     sec.table(["N", "kappa [1/m]", "e_y* [mm]", "e_theta* [mrad]", "psi_1*..psi_N* [deg]",
                "|rootfinder - closed form|"], rows)
-    state = "not available in this build" if optional_module("derivations.equilibria") is None else \
-        "present in this build but not yet shown in this report"
-    sec.text(f"Steady steering angles and e_h* (derivations/equilibria.py, issue #4): {state}.")
+    lz = optional_module("analysis.linearize")
+    if lz is None:
+        sec.text("Steady steering angles and e_h* (derivations/equilibria.py, issue #4): not available in this build.")
+    else:
+        rows2, steady = [], {}
+        for label, cfg in _linear_cases(ctx):
+            for kappa in (1 / 15.5, -1 / 15.5):
+                eq = lz.find_equilibrium(cfg, kappa)
+                steady[f"{label} kappa={kappa:+.5f}"] = dict(delta_deg=math.degrees(eq.delta_rad), e_h_rad=eq.e_h_rad,
+                                                             e_y_m=eq.e_y_m, psi_rad=list(eq.psi_rad))
+                rows2.append([label, fmt(kappa, 4), f"{math.degrees(eq.delta_rad):.3f}", f"{eq.e_h_rad * 1e3:.4g}",
+                              f"{eq.e_y_m * 1e3:.4g}", ", ".join(f"{math.degrees(a):.3f}" for a in eq.psi_rad)])
+        sec.table(["case", "kappa [1/m]", "delta* [deg]", "e_h* [mrad]", "e_y* [mm]", "psi_1*..psi_N* [deg]"], rows2,
+                  "Steady turns from derivations/equilibria.py (closed form, issue #4) via analysis.linearize."
+                  "find_equilibrium; both turn directions (the offsets flip sign).")
+        data["steady_turns"] = steady
     sec.data = data
     return sec
 
@@ -293,8 +306,23 @@ def _margins(ctx: Context) -> Section:
                "gain interval (Euler, dt)", "delay tolerated (Euler) [s]", "stability margin"], rows,
               "analysis.margins.margins on analysis.linearize (straight path): python-control margins of "
               "L = -K (sI - A_ol)^-1 B and the exact gain/delay limits. A gain margin below 1 is a lower margin (the "
-              "open loop is unstable). The nonlinear-simulation cross-checks are in `bsrvh linearize`.")
+              "open loop is unstable).")
     sec.data["issue4"] = data
+    rows, cross = [], {}
+    for label, cfg in _linear_cases(ctx):
+        lin_ = lz.linearize(cfg)
+        if not mg.margins(lin_).nominal_stable:
+            continue
+        c = mg.crosscheck(cfg, lin_).to_dict()
+        cross[label] = c
+        rows.append([label, fmt(c["gain_interval_linear_dt"], 4), fmt(c["gain_interval_sim"], 4),
+                     str(c["delay_steps_linear"]), str(c["delay_steps_sim"])])
+    if rows:
+        sec.table(["case", "gain interval (Euler linear)", "gain interval (nonlinear simulation)",
+                   "delay limit [steps] (linear)", "delay limit [steps] (simulation)"], rows,
+                  "analysis.margins.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
+                  "by whole steps, bisected until a 10 um offset grows (straight path, 240 s). '-' = no limit found.")
+    sec.data["crosscheck"] = cross
     return sec
 
 
