@@ -132,6 +132,13 @@ def euler_step(state: np.ndarray, L: np.ndarray, v0: float, delta: float, dt: fl
 
 
 @njit(cache=True, error_model="numpy")
+def _dist(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j: int) -> float:
+    dx = xs[j] - px
+    dy = ys[j] - py
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, error_model="numpy")
 def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_prev: int, window: int,
                       step_max: float) -> int:
     """Reference-point rule: the nearest path point among ``j_prev .. j_prev + window`` (monotone).
@@ -140,29 +147,87 @@ def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_pr
     points ahead, the index cannot jump to another part of a self-crossing path (the figure-eight)
     as long as ``window`` points span less arc than the two passes of the crossing are apart.
 
-    The search is *exactly* the brute-force minimum, but skips points that cannot win: if point
-    ``j`` is at distance ``d_j`` and the best so far is ``d*``, every point ``k`` with
-    ``(k - j) step_max <= d_j - d*`` satisfies ``d_k >= d_j - |p_k - p_j| >= d*`` (triangle
-    inequality, ``step_max`` the longest chord between consecutive points), so it is skipped.
+    The result is *exactly* the brute-force minimum (:func:`nearest_in_window_bruteforce`; a
+    hypothesis test checks it), found by branch and bound: with ``h = step_max`` the longest chord
+    between consecutive points, the triangle inequality gives ``d_k >= d_a - (k - a) h`` and
+    ``d_k >= d_b - (b - k) h`` for ``a <= k <= b``, so no point of ``[a, b]`` is nearer than
+    ``(d_a + d_b - (b - a) h) / 2``; an interval whose bound exceeds the best distance is skipped
+    whole. Near the path this needs about four distance evaluations instead of ``window``.
     """
     n = xs.shape[0]
     hi = min(n - 1, j_prev + window)
     best = j_prev
-    dx = xs[j_prev] - px
-    dy = ys[j_prev] - py
-    bestd = math.sqrt(dx * dx + dy * dy)
+    bestd = _dist(px, py, xs, ys, j_prev)
     j = j_prev + 1
+    # walk forward while the distance falls (the usual case: the index advances by 0 or 1 per step)
+    dj = 0.0
     while j <= hi:
-        dx = xs[j] - px
-        dy = ys[j] - py
-        d = math.sqrt(dx * dx + dy * dy)
-        if d < bestd:
-            bestd = d
+        dj = _dist(px, py, xs, ys, j)
+        if dj < bestd:
+            bestd = dj
             best = j
             j += 1
         else:
-            gap = d - bestd - 1e-12 * (1.0 + d)  # margin against rounding in the bound
-            j += 1 + (int(gap / step_max) if gap > 0.0 else 0)
+            break
+    if j >= hi:
+        return best
+    dh = _dist(px, py, xs, ys, hi)
+    if dh < bestd:
+        bestd = dh
+        best = hi
+    # the usual case: after one or two more points nothing between them and hi can be nearer
+    for _ in range(3):
+        lower = 0.5 * (dj + dh - (hi - j) * step_max)
+        if hi - j <= 1 or lower - 1e-12 * (1.0 + lower) > bestd:
+            return best
+        j += 1
+        dj = _dist(px, py, xs, ys, j)
+        if dj < bestd or (dj == bestd and j < best):
+            bestd = dj
+            best = j
+    # intervals [a, b] with both end distances known; depth-first, left half first
+    sa = np.empty(64, dtype=np.int64)
+    sb = np.empty(64, dtype=np.int64)
+    sda = np.empty(64)
+    sdb = np.empty(64)
+    top = 0
+    sa[0] = j
+    sb[0] = hi
+    sda[0] = dj
+    sdb[0] = dh
+    top = 1
+    while top > 0:
+        top -= 1
+        a = sa[top]
+        b = sb[top]
+        da = sda[top]
+        db = sdb[top]
+        if b - a <= 1:
+            continue
+        lower = 0.5 * (da + db - (b - a) * step_max)
+        if lower - 1e-12 * (1.0 + lower) > bestd:
+            continue
+        m = (a + b) // 2
+        dm = _dist(px, py, xs, ys, m)
+        if dm < bestd or (dm == bestd and m < best):
+            bestd = dm
+            best = m
+        if top + 2 > 64:  # cannot happen for windows below 2^31 points; fall back to a scan
+            for k in range(a + 1, b):
+                dk = _dist(px, py, xs, ys, k)
+                if dk < bestd or (dk == bestd and k < best):
+                    bestd = dk
+                    best = k
+            continue
+        sa[top] = m
+        sb[top] = b
+        sda[top] = dm
+        sdb[top] = db
+        sa[top + 1] = a
+        sb[top + 1] = m
+        sda[top + 1] = da
+        sdb[top + 1] = dm
+        top += 2
     return best
 
 

@@ -114,3 +114,28 @@ def test_pruned_nearest_point_is_exactly_bruteforce(seed, window, offset, along)
     py = ys[k] + offset * rng.normal()
     assert nearest_in_window(px, py, xs, ys, j_prev, window, step_max) == nearest_in_window_bruteforce(
         px, py, xs, ys, j_prev, window)
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), window=st.integers(1, 500), turn=st.floats(0.0, 25.0),
+       offset=st.sampled_from([0.0, 1e-4, 1e-2, 0.3, 3.0]))
+def test_branch_and_bound_on_self_approaching_paths(seed, window, turn, offset):
+    """Spirals and circles bring far indices close to the point: the pruning must stay exact."""
+    rng = np.random.default_rng(seed)
+    n = 900
+    heading = np.linspace(0.0, turn, n)
+    xs = np.cumsum(0.01 * np.cos(heading))
+    ys = np.cumsum(0.01 * np.sin(heading))
+    step_max = float(np.max(np.hypot(np.diff(xs), np.diff(ys))))
+    j_prev = int(rng.integers(0, n))
+    k = min(n - 1, j_prev + int(rng.integers(0, 400)))
+    px, py = xs[k] + offset * rng.normal(), ys[k] + offset * rng.normal()
+    assert nearest_in_window(px, py, xs, ys, j_prev, window, step_max) == nearest_in_window_bruteforce(
+        px, py, xs, ys, j_prev, window)
+
+
+def test_nearest_point_ties_go_to_lowest_index():
+    xs = np.arange(7.0)
+    ys = np.zeros(7)
+    for px, want in [(3.0, 3), (2.5, 2), (0.5, 0), (5.5, 5), (6.5, 6), (-1.0, 0)]:
+        assert nearest_in_window(px, 1.0, xs, ys, 0, 6, 1.0) == want == nearest_in_window_bruteforce(px, 1.0, xs, ys, 0, 6)
