@@ -208,8 +208,9 @@ class ValidationResult:
         ax.grid(True, which="both", lw=0.3)
         fig.tight_layout()
         if out_png:
-            fig.savefig(out_png)
-            plt.close(fig)
+            from .plotting import savefig
+
+            savefig(fig, out_png)  # checks the extension, always closes
         return fig
 
 

@@ -136,8 +136,9 @@ class GainMap:
         ax.set_title(f"Hurwitz region, N = {self.cfg.N}, straight path, v0 = {self.cfg.run.v0_m_s:g} m/s", fontsize=9)
         fig.tight_layout()
         if out_png:
-            fig.savefig(out_png)
-            plt.close(fig)
+            from .plotting import savefig
+
+            savefig(fig, out_png)  # checks the extension, always closes
         return fig
 
 

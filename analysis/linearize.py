@@ -321,8 +321,9 @@ class Linearization:
         ax.legend(fontsize=8, loc="best")
         fig.tight_layout()
         if out_png:
-            fig.savefig(out_png)
-            plt.close(fig)
+            from .plotting import savefig
+
+            savefig(fig, out_png)  # checks the extension, always closes
         return fig
 
 

@@ -53,7 +53,8 @@ def plot_slice(res, sl: dict, out_png: str | None = None):
     ax.set_title(f"BS-RVH basin, {res.equilibrium} equilibrium (N = {res.N}{kap})", fontsize=9)
     fig.tight_layout()
     if out_png:
-        fig.savefig(out_png)
-        plt.close(fig)
+        from .plotting import savefig
+
+        savefig(fig, out_png)  # checks the extension, always closes
         return out_png
     return fig
