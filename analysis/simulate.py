@@ -118,7 +118,7 @@ def _jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, window,
             step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage):
     """Steps 2-3 of the module docstring for a state whose geometry is already in pos/vel/trig."""

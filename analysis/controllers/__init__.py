@@ -54,12 +54,18 @@ def controller_spec(name: str) -> ControllerSpec:
     return CONTROLLERS[key]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
             px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float,
             L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,
             stage: np.ndarray) -> float:
-    """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28)."""
+    """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28).
+
+    Inlined (``inline="always"``, numba IR level) into the simulation loops, as are ``_sample``
+    and :func:`bsrvh_law`: a call between separately compiled numba functions marshals every
+    array argument and updates its reference count, which cost ~70 % of a BS-RVH step in the
+    parallel batch (540 -> 170 ns per state-step, benchmarks/bench.py; docs/performance.md).
+    """
     if code == 0:
         return bsrvh_law(cparams, state, pos, vel, px[j], py[j], pth[j], v0, L, reverse, sin_psi_max,
                          tan_delta_max, errs, stage)

@@ -23,7 +23,7 @@ from ..kernel import wrap
 __all__ = ["bsrvh_law", "pack_bsrvh"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, xr: float, yr: float,
               thr: float, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float,
               errs: np.ndarray, stage: np.ndarray) -> float:
