@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+import numba
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -25,13 +26,14 @@ from analysis.paths import builtin_path  # noqa: E402
 from analysis.simulate import default_initial_state, make_setup, simulate, simulate_batch  # noqa: E402
 
 
-def _best_of(fn, repeat: int) -> float:
-    best = float("inf")
+def _best_of(fn, repeat: int) -> tuple[float, float]:
+    """Best and median wall time (s) of ``repeat`` calls: the best is the figure, the median shows noise."""
+    walls = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        walls.append(time.perf_counter() - t)
+    return min(walls), float(np.median(walls))
 
 
 def single_run_ns_per_step(repeat: int = 5) -> dict:
@@ -39,11 +41,12 @@ def single_run_ns_per_step(repeat: int = 5) -> dict:
     path = builtin_path("figure-eight", cfg.run.path_ds_m)
     res = simulate(cfg, path)  # warm-up (JIT or cache load)
     steps = res.metrics.steps
-    wall = _best_of(lambda: simulate(cfg, path), repeat)
-    return dict(name="single run (BS-RVH, N=2, figure-eight)", steps=steps, wall_s=wall, ns_per_step=wall / steps * 1e9)
+    wall, median = _best_of(lambda: simulate(cfg, path), repeat)
+    return dict(name="single run (BS-RVH, N=2, figure-eight)", steps=steps, wall_s=wall, ns_per_step=wall / steps * 1e9,
+                ns_per_step_median=median / steps * 1e9)
 
 
-def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int = 2) -> dict:
+def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int = 3) -> dict:
     cfg = load_config().with_overrides({"run": {"t_max_s": t_sim}})
     path = builtin_path("straight", cfg.run.path_ds_m)
     setup = make_setup(cfg, path)
@@ -57,10 +60,11 @@ def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int =
     def run():
         out["b"] = simulate_batch(cfg, path, states)
 
-    wall = _best_of(run, repeat)
+    wall, median = _best_of(run, repeat)
     total = int(out["b"].steps.sum())
     return dict(name=f"batch ({n_states} states, straight, {t_sim:g} s)", state_steps=total, wall_s=wall,
-                state_steps_per_s=total / wall)
+                state_steps_per_s=total / wall, state_steps_per_s_median=total / median,
+                threads=numba.get_num_threads())
 
 
 def cli_wall(args: list[str], repeat: int = 3) -> dict:
@@ -85,21 +89,27 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000")
     a = ap.parse_args()
+    load = os.getloadavg()[0]
     rows = [single_run_ns_per_step(), batch_throughput(1_000 if a.quick else 10_000),
             cli_wall(["reproduce"]), cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1)]
     rows.append(dict(name="peak memory of this process", peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
+    rows.append(dict(name="machine", cpus=os.cpu_count(), load_avg_1min_at_start=load))
     if a.json:
         print(json.dumps(rows, indent=2))
         return 0
     print(f"{'benchmark':<48}{'figure':>26}{'target':>18}")
     r = rows
-    print(f"{r[0]['name']:<48}{r[0]['ns_per_step']:>20.0f} ns/step{'<= 1000 ns':>18}")
-    print(f"{r[1]['name']:<48}{r[1]['state_steps_per_s']:>17.3g} steps/s{'>= 1e7':>18}")
+    print(f"{r[0]['name']:<48}{r[0]['ns_per_step']:>20.0f} ns/step{'<= 1000 ns':>18}"
+          f"   (median {r[0]['ns_per_step_median']:.0f})")
+    print(f"{r[1]['name']:<48}{r[1]['state_steps_per_s']:>17.3g} steps/s{'>= 1e7':>18}"
+          f"   (median {r[1]['state_steps_per_s_median']:.3g}, {r[1]['threads']} threads)")
     for row in r[2:4]:
         fig = f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB" if row.get("wall_s") else row.get("note", "n/a")
         tgt = "<= 5 s" if "reproduce" in row["name"] else "<= 120 s"
         print(f"{row['name']:<48}{fig:>26}{tgt:>18}")
     print(f"{r[4]['name']:<48}{r[4]['peak_rss_mib']:>22.0f} MiB")
+    print(f"{r[5]['cpus']} CPUs, 1-min load average {r[5]['load_avg_1min_at_start']:.2f} at start (figures are best of"
+          " repeats; the medians show how noisy the machine was)")
     return 0
 
 
