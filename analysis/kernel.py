@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["chain_geometry", "cos_psi", "scratch", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
-           "nearest_in_window_bruteforce", "sin_psi", "wrap"]
+           "nearest_in_window_bruteforce", "reference_point", "sin_psi", "wrap"]
 
 
 TWO_PI = 2.0 * math.pi
@@ -229,6 +229,48 @@ def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_pr
         sdb[top + 1] = dm
         top += 2
     return best
+
+
+@njit(cache=True, error_model="numpy")
+def reference_point(px: float, py: float, xs: np.ndarray, ys: np.ndarray, ths: np.ndarray, j: int,
+                    interpolate: bool) -> tuple:
+    """Reference pose ``(x_r (m), y_r (m), theta_r (rad))`` for the last trailer at ``(px, py)``.
+
+    ``interpolate = False`` is the paper's rule (Section 2.3): the nearest path sample ``j`` itself.
+    ``interpolate = True`` projects the point onto the two polyline segments next to sample ``j``
+    (``[j-1, j]`` and ``[j, j+1]``) and takes the nearer foot point, with ``theta_r`` interpolated
+    linearly between the samples' tangent headings (``theta_j + t wrap(theta_{j+1} - theta_j)``).
+    Because ``j`` is the nearest sample, the nearest point of the polyline lies on one of those two
+    segments; the reference then moves continuously with the trailer instead of in steps of
+    ``ds`` (docs/paths.md: the steps are what makes the steering chatter).
+    """
+    if not interpolate:
+        return xs[j], ys[j], ths[j]
+    n = xs.shape[0]
+    bx = xs[j]
+    by = ys[j]
+    bth = ths[j]
+    bestd = (px - bx) ** 2 + (py - by) ** 2
+    for a in (j - 1, j):
+        if a < 0 or a + 1 >= n:
+            continue
+        sx = xs[a + 1] - xs[a]
+        sy = ys[a + 1] - ys[a]
+        ll = sx * sx + sy * sy
+        if ll <= 0.0:
+            continue
+        t = ((px - xs[a]) * sx + (py - ys[a]) * sy) / ll
+        if t <= 0.0 or t >= 1.0:
+            continue
+        fx = xs[a] + t * sx
+        fy = ys[a] + t * sy
+        d = (px - fx) ** 2 + (py - fy) ** 2
+        if d < bestd:
+            bestd = d
+            bx = fx
+            by = fy
+            bth = ths[a] + t * wrap(ths[a + 1] - ths[a])
+    return bx, by, bth
 
 
 @njit(cache=True, error_model="numpy")

@@ -37,7 +37,7 @@ from numba import njit
 
 from .controllers import control as controller_dispatch
 from .controllers import controller_spec
-from .kernel import chain_geometry, euler_step, nearest_in_window, scratch, wrap
+from .kernel import chain_geometry, euler_step, nearest_in_window, reference_point, scratch, wrap
 from .linearize import Linearization
 from .params import Config
 from .paths import ReferencePath, Segment, from_profile
@@ -174,7 +174,7 @@ def margins(lin: Linearization) -> Margins:
 
 @njit(cache=True)
 def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain, delay,
-                  delta_ref, window, step_max, px, py, pth, ps, pk, out_ey, out_delta):
+                  delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta):
     """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""
     n = L.shape[0] - 1
     state = state0.copy()
@@ -185,8 +185,9 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
     for k in range(steps):
         chain_geometry(state, L, v0, pos, vel, trig)
         j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
-        cmd = controller_dispatch(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, True, sin_psi_max,
-                                  tan_dmax, errs, stage)
+        xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, interp)
+        cmd = controller_dispatch(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, True,
+                                  sin_psi_max, tan_dmax, errs, stage)
         buf[k % (delay + 1)] = delta_ref + gain * (cmd - delta_ref)
         cmd_applied = buf[(k + 1) % (delay + 1)] if delay > 0 else buf[0]
         d_lim = min(max(cmd_applied, -dmax), dmax)  # Eq. (28)
@@ -227,9 +228,8 @@ def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, hori
     out_d = np.zeros(steps)
     k = _run_modified(s0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt,
                       setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
-                      steps, float(gain), int(delay_steps), 0.0, setup.window, setup.step_max, path.x, path.y,
-                      path.theta, path.s,
-                      path.kappa, out, out_d)
+                      steps, float(gain), int(delay_steps), 0.0, setup.window, setup.step_max, setup.interpolate,
+                      path.x, path.y, path.theta, path.s, path.kappa, out, out_d)
     return out[:k], out_d[:k]
 
 

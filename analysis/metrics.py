@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RunMetrics", "STATUS_NAMES", "metrics_from_series"]
+__all__ = ["RunMetrics", "STATUS_NAMES", "SteeringChatter", "metrics_from_series", "oscillation_decay_rate",
+           "steering_chatter"]
 
 #: Status codes of the compiled loops.
 STATUS_NAMES = {0: "running", 1: "completed", 2: "jackknife", 3: "timeout"}
@@ -88,3 +89,79 @@ def metrics_from_series(e_y: np.ndarray, state: np.ndarray, d_sat: np.ndarray, s
         steps=n,
         saturation_residual_max=tuple(float(v) for v in np.abs(d_sat[:, 1:]).max(axis=0)),
     )
+
+
+@dataclass(frozen=True)
+class SteeringChatter:
+    """How hard a run's steering works against Eq. (28)'s rate limit.
+
+    Attributes
+    ----------
+    rate_limited_pct : float
+        Share of steps on which the applied steering moved by the full rate limit, %.
+    max_command_step_deg : float
+        Largest change of the command ``delta_cmd`` (before Eq. 28) between two steps, deg.
+    increment_std_deg : float
+        Standard deviation of the applied steering increments ``delta(k) - delta(k-1)``, deg.
+    """
+
+    rate_limited_pct: float
+    max_command_step_deg: float
+    increment_std_deg: float
+
+    def to_dict(self) -> dict:
+        return dict(rate_limited_pct=self.rate_limited_pct, max_command_step_deg=self.max_command_step_deg,
+                    increment_std_deg=self.increment_std_deg)
+
+
+def steering_chatter(delta: np.ndarray, delta_cmd: np.ndarray, rate_step_rad: float) -> SteeringChatter:
+    """Chatter measures of applied ``delta`` and commanded ``delta_cmd`` (rad, one per step).
+
+    ``rate_step_rad`` is the rate limit per step, ``delta_rate_max * dt`` (rad). A step counts as
+    rate-limited when it reaches the limit to within 1e-9 relative.
+
+    Examples
+    --------
+    >>> c = steering_chatter(np.array([0.0, 0.01, 0.02, 0.02]), np.array([0.0, 0.3, 0.3, 0.02]), 0.01)
+    >>> round(c.rate_limited_pct, 1), round(c.max_command_step_deg, 2)
+    (66.7, 17.19)
+    """
+    dd = np.diff(np.asarray(delta, dtype=float))
+    if dd.size == 0:
+        return SteeringChatter(0.0, 0.0, 0.0)
+    limited = np.abs(dd) >= rate_step_rad * (1.0 - 1e-9)
+    return SteeringChatter(float(np.mean(limited) * 100.0),
+                           float(np.degrees(np.max(np.abs(np.diff(np.asarray(delta_cmd, dtype=float)))))),
+                           float(np.degrees(np.std(dd))))
+
+
+def oscillation_decay_rate(t: np.ndarray, x: np.ndarray, period_s: float, t_start_s: float,
+                           smooth_s: float = 0.5) -> tuple[float, np.ndarray, np.ndarray]:
+    """Exponential decay rate (1/s) of an oscillation of known period in a sampled signal.
+
+    The signal is smoothed by a moving average over ``smooth_s`` (to drop chatter far above the
+    oscillation), cut into whole periods from ``t_start_s``, and the half peak-to-peak amplitude of
+    each period is fitted by ``a0 exp(-rate t)`` (least squares on the logarithm). Positive means
+    decaying. Returns ``(rate, period mid-times (s), amplitudes)``.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 200.0, 0.02)
+    >>> rate, _, _ = oscillation_decay_rate(t, np.exp(-0.01 * t) * np.sin(t), 2 * np.pi, 10.0)
+    >>> round(rate, 3)
+    0.01
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    dt = float(t[1] - t[0])
+    w = max(1, int(round(smooth_s / dt)))
+    xs = np.convolve(x, np.ones(w) / w, mode="same")
+    mids, amps = [], []
+    for t0 in np.arange(t_start_s, t[-1] - period_s - 0.5 * smooth_s, period_s):
+        sel = (t >= t0) & (t < t0 + period_s)
+        mids.append(t0 + 0.5 * period_s)
+        amps.append(0.5 * (xs[sel].max() - xs[sel].min()))
+    mids_a, amps_a = np.array(mids), np.array(amps)
+    if mids_a.size < 2 or np.any(amps_a <= 0.0):
+        return float("nan"), mids_a, amps_a
+    return float(-np.polyfit(mids_a, np.log(amps_a), 1)[0]), mids_a, amps_a

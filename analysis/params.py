@@ -148,6 +148,9 @@ class RunSettings:
     c_succ_pct: float = _p("%", "completion threshold C_succ", 0.0, 100.0, lo_open=True)
     window_points: int = _p("points", "forward search window of the reference-point rule", 2, 100000, kind=int)
     path_ds_m: float = _p("m", "resampling step of reference paths", 0.001, 10.0)
+    interpolate_reference: bool = _p("-", "false: the reference pose is the nearest path sample (the paper's "
+                                     "rule); true: the last trailer's foot point on the polyline next to it, "
+                                     "heading interpolated (no steps of kappa ds, no steering chatter)", kind=bool)
 
 
 _SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,

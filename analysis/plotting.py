@@ -97,3 +97,36 @@ def plot_run(res, out_png: str | None = None):
     if out_png:
         savefig(fig, out_png)
     return fig
+
+
+def plot_steering_comparison(runs: dict, out_png: str | None = None, window_s: tuple = (40.0, 60.0)):
+    """Steering of several runs of one path (e.g. the two reference rules), full run and a zoom.
+
+    ``runs`` maps a label to a :class:`analysis.simulate.SimResult`. Top: applied steering over the
+    whole run; bottom: commanded (thin) and applied (thick) steering in ``window_s`` (s).
+    """
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5))
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
+    for (label, res), c in zip(runs.items(), colours):
+        a1.plot(res.t, np.degrees(res.delta), color=c, lw=0.8, label=f"{label}: rate-limited on "
+                f"{res.chatter.rate_limited_pct:.0f} % of steps")
+        sel = (res.t >= window_s[0]) & (res.t <= window_s[1])
+        a2.plot(res.t[sel], np.degrees(res.delta_cmd[sel]), color=c, lw=0.6, alpha=0.6, label=f"{label}: delta_cmd")
+        a2.plot(res.t[sel], np.degrees(res.delta[sel]), color=c, lw=1.4, label=f"{label}: delta (applied)")
+    first = next(iter(runs.values()))
+    a1.set_title(f"{first.setup.controller.upper()} on {first.setup.path.name}, N = {first.setup.N}: steering",
+                 fontsize=10)
+    a1.set_ylabel("applied steering [deg]")
+    a1.set_xlabel("t [s]")
+    a1.axvspan(*window_s, color="0.9", zorder=0)
+    a1.legend(fontsize=8)
+    a2.set_ylabel("steering [deg]")
+    a2.set_xlabel("t [s]  (zoom on the shaded window)")
+    a2.legend(fontsize=7, ncol=2)
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    if out_png:
+        savefig(fig, out_png)
+    return fig

@@ -7,8 +7,6 @@ evidence comes from a module that has not landed says so.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .report import Context, Section, eig_text, fmt
@@ -115,8 +113,8 @@ def _chatter(ctx: Context) -> Finding | None:
         return None
     res = rep.runs.get(("bsrvh", "circular", 2))
     cfg = res.setup.cfg
-    step = math.radians(cfg.limits.delta_rate_max_deg_s) * cfg.run.dt_s
-    frac = float(np.mean(np.abs(np.diff(res.delta)) >= step * (1 - 1e-9)))
+    frac = res.chatter.rate_limited_pct / 100.0
+    alt = ctx.results.get("reference_rule_circular")
     K = None
     tune = _opt("analysis.tune")
     if tune is not None:
@@ -135,10 +133,18 @@ def _chatter(ctx: Context) -> Finding | None:
             "last axle)") if K is not None else "the steering gain is not available"
     return Finding("The steering command is smooth enough for the Eq. (28) rate limit to stay inactive "
                    "(implicit in Sections 3.2, 4.2).", "does not hold" if frac > 0.1 else "holds",
-                   f"on the circular path the applied steering is rate-limited on {100 * frac:.0f} % of the steps: "
+                   f"on the circular path the applied steering is rate-limited on {100 * frac:.0f} % of the steps "
+                   f"({'interpolated reference pose' if cfg.run.interpolate_reference else 'nearest-sample reference'}): "
                    f"{gain}, so the per-step jump of the reference point (path step {cfg.run.path_ds_m} m) becomes "
-                   "steering chatter.", dict(rate_limited_fraction=frac, steering_row=None if K is None else list(K),
-                        steering_per_e_theta=rot),
+                   "steering chatter." + (
+                       "" if alt is None else
+                       f" With the {'nearest-sample reference' if cfg.run.interpolate_reference else 'interpolated reference pose'}"
+                       f" the share is {alt.chatter.rate_limited_pct:.0f} % and the largest command step "
+                       f"{alt.chatter.max_command_step_deg:.2f} deg (against {res.chatter.max_command_step_deg:.2f}),"
+                       f" at RMSE_y {alt.metrics.rmse_y_m:.4f} m (against {res.metrics.rmse_y_m:.4f})."),
+                   dict(rate_limited_fraction=frac, steering_row=None if K is None else list(K),
+                        steering_per_e_theta=rot,
+                        other_rule=None if alt is None else alt.chatter.to_dict()),
                    "Table 2 runs, analysis.tune.straight_linearization")
 
 

@@ -60,6 +60,45 @@ def _rows_table(sec: Section, rep, caption: str) -> None:
                "C [%]", "paper", "max |d_sat| [rad/s]", "reduction vs CURV"], rows, caption)
 
 
+def _reference_rule_rows(ctx: Context, sec: Section, rep2) -> list:
+    """BS-RVH on every curved path with the other reference rule (``run.interpolate_reference``) beside Table 2."""
+    from .paths import builtin_path
+    from .simulate import simulate
+
+    cfg = ctx.cfgs[2]
+    other = cfg.with_overrides({"run": {"interpolate_reference": not cfg.run.interpolate_reference}})
+    name = {False: "nearest sample", True: "interpolated pose"}
+    rows, out = [], []
+    for path_name in ("s-curve", "circular", "figure-eight"):
+        base = rep2.runs.get(("bsrvh", path_name, 2))
+        if base is None:
+            continue
+        alt = simulate(other, builtin_path(path_name, other.run.path_ds_m))
+        ctx.results[f"reference_rule_{path_name}"] = alt
+        for rule, res in ((cfg.run.interpolate_reference, base), (not cfg.run.interpolate_reference, alt)):
+            ch = res.chatter
+            rows.append([path_name, name[rule], res.metrics.status, f"{res.metrics.rmse_y_m:.4f}",
+                         ", ".join(f"{p:.2f}" for p in res.metrics.psi_max_deg), f"{ch.rate_limited_pct:.1f}",
+                         f"{ch.max_command_step_deg:.2f}"])
+            out.append(dict(path=path_name, interpolate_reference=rule, **res.metrics.to_dict(), **ch.to_dict()))
+    if rows:
+        sec.table(["path", "reference pose", "status", "RMSE_y [m]", "|psi|max [deg]", "rate-limited steps [%]",
+                   "largest step of delta_cmd [deg]"], rows,
+                  "BS-RVH, N = 2: the paper's nearest-sample reference against the foot point on the polyline "
+                  "(run.interpolate_reference, docs/paths.md (b')). The sample rule's steering chatter is an "
+                  "artefact of theta_ref moving in steps of kappa ds.")
+    circ = rep2.runs.get(("bsrvh", "circular", 2))
+    alt = ctx.results.get("reference_rule_circular")
+    if circ is not None and alt is not None:
+        from .plotting import plot_steering_comparison
+
+        runs = {name[cfg.run.interpolate_reference]: circ, name[not cfg.run.interpolate_reference]: alt}
+        sec.figure(ctx.fig(plot_steering_comparison(runs), "steering_reference_rule_circular.png"),
+                   "Steering on the circular path (BS-RVH, N = 2) with both reference rules; zoom: commanded "
+                   "(thin) and applied (thick).")
+    return out
+
+
 def _tables(ctx: Context) -> Section:
     from .figures import write_fig8, write_reproduction_figures
     from .reproduce import PAPER_REDUCTION_PCT, reproduce_table2, reproduce_table3
@@ -79,6 +118,7 @@ def _tables(ctx: Context) -> Section:
             sec.figure(f"figures/{name}", f"{name}: counterpart of the paper's figure (written by "
                        "analysis.figures.write_reproduction_figures)")
         data["table2"] = rep2.to_dict()
+        data["reference_rule"] = _reference_rule_rows(ctx, sec, rep2)
         fig7 = rep2.fig7()
         if fig7 is not None:
             data["fig7"] = fig7

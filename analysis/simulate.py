@@ -4,7 +4,9 @@ One step ``k``:
 
 1. rebuild the axle positions and velocities from the state (each L_i exact);
 2. reference point ``j_k`` = nearest path point to the last trailer among ``j_{k-1} .. j_{k-1} + W``
-   (``run.window_points``; ``j_{-1} = 0``), and ``C_path = s(j_k) / s(N_p)``;
+   (``run.window_points``; ``j_{-1} = 0``), and ``C_path = s(j_k) / s(N_p)``; the reference pose is
+   that sample, or with ``run.interpolate_reference`` the foot point on the polyline next to it
+   (:func:`analysis.kernel.reference_point`);
 3. ``delta_cmd`` from the controller, then Eq. (28): angle limit, then rate limit from ``delta(k-1)``;
 4. record sample ``k``; stop as *completed* if ``C_path >= C_succ``, as *timeout* if ``k dt >= T_max``;
 5. Euler step with ``delta(k)``; stop as *jackknife* if any ``|psi_i|`` reaches ``psi_jk`` (the
@@ -32,8 +34,8 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import control, controller_spec
-from .kernel import chain_geometry, cos_psi, euler_step, nearest_in_window, scratch, sin_psi
-from .metrics import STATUS_NAMES, RunMetrics, metrics_from_series
+from .kernel import chain_geometry, cos_psi, euler_step, nearest_in_window, reference_point, scratch, sin_psi
+from .metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_series, steering_chatter
 from .params import Config, ConfigError
 from .paths import ReferencePath
 
@@ -65,6 +67,7 @@ class SimSetup:
     c_succ: float
     t_max: float
     window: int
+    interpolate: bool  # run.interpolate_reference
 
     @property
     def N(self) -> int:
@@ -85,6 +88,7 @@ def make_setup(cfg: Config, path: ReferencePath, controller: str = "bsrvh") -> S
         delta_rate_max=math.radians(lim.delta_rate_max_deg_s), psi_jk=math.radians(lim.psi_jackknife_deg),
         step_max=float(np.max(np.hypot(np.diff(path.x), np.diff(path.y)))),
         c_succ=float(cfg.run.c_succ_pct), t_max=float(t_max), window=int(cfg.run.window_points),
+        interpolate=bool(cfg.run.interpolate_reference),
     )
 
 
@@ -120,18 +124,19 @@ def _jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, window,
-            step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage):
+            step_max, interp, px, py, pth, ps, pk, pos, vel, trig, errs, stage):
     """Steps 2-3 of the module docstring for a state whose geometry is already in pos/vel/trig."""
     n = L.shape[0] - 1
     j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
-    cmd = control(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, sin_psi_max, tan_dmax,
-                  errs, stage)
+    xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, interp)
+    cmd = control(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, sin_psi_max,
+                  tan_dmax, errs, stage)
     return j, cmd, _steer(cmd, delta_prev, dmax, drate * dt)
 
 
 @njit(cache=True, error_model="numpy")
 def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
-                  cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
+                  cos_jk, c_succ, t_max, window, step_max, interp, px, py, pth, ps, pk,
                   rec_state, rec_cmd, rec_delta, rec_err, rec_stage, rec_j, rec_vel):
     n = L.shape[0] - 1
     state = state0.copy()
@@ -146,7 +151,8 @@ def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max
         if k > 0 and _jackknifed(trig, cos_jk):
             return k, 2  # the crossing state is not stored
         j, cmd, delta = _sample(state, delta_prev, j, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax,
-                                dmax, drate, window, step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage)
+                                dmax, drate, window, step_max, interp, px, py, pth, ps, pk, pos, vel, trig, errs,
+                                stage)
         rec_state[k, :] = state
         rec_cmd[k] = cmd
         rec_delta[k] = delta
@@ -166,7 +172,7 @@ def _run_recorded(state0, delta0, code, cparams, L, v0, dt, reverse, sin_psi_max
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate,
-               cos_jk, c_succ, t_max, window, step_max, px, py, pth, ps, pk,
+               cos_jk, c_succ, t_max, window, step_max, interp, px, py, pth, ps, pk,
                out_status, out_steps, out_sum_ey2, out_psi_max, out_dsat_max, out_j, out_state, out_delta):
     """Metrics-only runs; row ``b`` of ``states0``/``cparams`` is run ``b`` (``cparams`` may have 1 row)."""
     n = L.shape[0] - 1
@@ -192,7 +198,8 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
                 status = 2
                 break
             j, cmd, delta = _sample(state, delta_prev, j, code, cp, L, v0, dt, reverse, sin_psi_max, tan_dmax,
-                                    dmax, drate, window, step_max, px, py, pth, ps, pk, pos, vel, trig, errs, stage)
+                                    dmax, drate, window, step_max, interp, px, py, pth, ps, pk, pos, vel, trig, errs,
+                                stage)
             sum_ey2 += errs[0] * errs[0]
             for i in range(1, n + 1):
                 c = cos_psi(trig, i)
@@ -269,6 +276,11 @@ class SimResult:
             out[:, i, 1] = out[:, i - 1, 1] - L[i] * np.sin(th[:, i])
         return out
 
+    @property
+    def chatter(self) -> SteeringChatter:
+        """Rate-limited share, largest command step and increment spread of the steering."""
+        return steering_chatter(self.delta, self.delta_cmd, self.setup.delta_rate_max * self.setup.dt)
+
     def to_dict(self) -> dict:
         """The CLI's ``simulate --json`` contract plus run context."""
         d = self.metrics.to_dict()
@@ -314,7 +326,7 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
     k, status = _run_recorded(s0, float(delta0), setup.code, setup.cparams, setup.L, setup.v0, setup.dt,
                               setup.reverse, setup.sin_psi_max, setup.tan_delta_max, setup.delta_max,
                               setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ, setup.t_max,
-                              setup.window, setup.step_max, p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
+                              setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
                               rec_j, rec_vel)
     st = rec_stage[:k]
     # views into the preallocated buffers (no copies): the result owns them
@@ -412,7 +424,7 @@ def simulate_batch(cfg: Config, path: ReferencePath, initial_states: np.ndarray 
     p = setup.path
     _run_batch(states, d0, setup.code, cp, setup.L, setup.v0, setup.dt, setup.reverse, setup.sin_psi_max,
                setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ,
-               setup.t_max, setup.window, setup.step_max, p.x, p.y, p.theta, p.s, p.kappa, out_status, out_steps, out_sum, out_psi, out_dsat,
+               setup.t_max, setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa, out_status, out_steps, out_sum, out_psi, out_dsat,
                out_j, out_state, out_delta)
     return BatchResult(setup=setup, status=out_status, steps=out_steps, rmse_y_m=np.sqrt(out_sum / out_steps),
                        psi_max_deg=np.degrees(out_psi), completion_pct=p.s[out_j] / p.length * 100.0,

@@ -6,11 +6,13 @@ and a branch in :func:`control`; see docs/user_guide.md ("Adding a controller").
 
 Common signature (units: m, rad, m/s)::
 
-    control(code, cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse,
+    control(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse,
             sin_psi_max, tan_delta_max, errs, stage) -> delta_cmd
 
-``j`` is the reference-point index of the last trailer; ``px, py, pth, ps, pk`` are the path
-arrays (x, y, theta, s, kappa). ``errs`` (3) and ``stage`` (5, N+1) receive diagnostics.
+``j`` is the reference-point index of the last trailer and ``(xr, yr, thr)`` its reference pose
+(the sample ``j`` itself, or the interpolated foot point with ``run.interpolate_reference``; see
+:func:`analysis.kernel.reference_point`); the tracking errors of Eqs. (13)-(14) are taken against
+that pose. ``px, py, pth, ps, pk`` are the path arrays (x, y, theta, s, kappa). ``errs`` (3) and ``stage`` (5, N+1) receive diagnostics.
 """
 
 from __future__ import annotations
@@ -56,8 +58,8 @@ def controller_spec(name: str) -> ControllerSpec:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
-            px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float,
-            L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,
+            xr: float, yr: float, thr: float, px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray,
+            pk: np.ndarray, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,
             stage: np.ndarray) -> float:
     """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28).
 
@@ -67,10 +69,12 @@ def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, 
     parallel batch (540 -> 170 ns per state-step, benchmarks/bench.py; docs/performance.md).
     """
     if code == 0:
-        return bsrvh_law(cparams, state, pos, vel, px[j], py[j], pth[j], v0, L, reverse, sin_psi_max,
+        return bsrvh_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max,
                          tan_delta_max, errs, stage)
     if code == 1:
-        return dse_law(cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max, errs, stage)
+        return dse_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,
+                       errs, stage)
     if code == 2:
-        return curv_law(cparams, state, pos, vel, j, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max, errs, stage)
+        return curv_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,
+                        errs, stage)
     return np.nan

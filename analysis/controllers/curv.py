@@ -41,7 +41,7 @@ from numba import njit
 
 from ..kernel import wrap
 from ..params import ConfigError
-from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_errors, path_point_ahead,
+from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_errors, path_point_ahead, pose_errors,
                         schedule_lambda, travel_heading)
 
 __all__ = ["articulation_gains", "curv_law", "pack_curv"]
@@ -50,7 +50,8 @@ _NGAIN = 12  # offset of K_1..K_N in cparams
 
 
 @njit(cache=True, error_model="numpy")
-def curv_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, px: np.ndarray,
+def curv_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, xr: float,
+             yr: float, thr: float, px: np.ndarray,
              py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float, L: np.ndarray,
              reverse: bool, tan_delta_max: float, errs: np.ndarray, stage: np.ndarray) -> float:
     """Steering command delta_CURV (rad) before Eq. (28)."""
@@ -60,7 +61,7 @@ def curv_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.nd
     k_h = cparams[1]
     kap_max = cparams[2]
     beta = travel_heading(state[2 + n], reverse)
-    e_y, e_th = path_errors(pos[n, 0], pos[n, 1], beta, px, py, pth, j)
+    e_y, e_th = pose_errors(pos[n, 0], pos[n, 1], beta, xr, yr, thr)
     errs[0] = e_y
     errs[1] = e_th
     lam = schedule_lambda(cparams[7:11], pk[j], state)

@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 
 from ..kernel import wrap
-from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_errors, path_point_ahead,
+from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_point_ahead, pose_errors,
                         pure_pursuit_curvature, schedule_lambda, travel_heading)
 
 __all__ = ["dse_law", "pack_dse"]
@@ -43,7 +43,8 @@ _NSCHED = 3  # offset of the schedule block in cparams
 
 
 @njit(cache=True, error_model="numpy")
-def dse_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, px: np.ndarray,
+def dse_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int, xr: float,
+            yr: float, thr: float, px: np.ndarray,
             py: np.ndarray, pth: np.ndarray, ps: np.ndarray, pk: np.ndarray, v0: float, L: np.ndarray,
             reverse: bool, tan_delta_max: float, errs: np.ndarray, stage: np.ndarray) -> float:
     """Steering command delta_DSE (rad) before Eq. (28)."""
@@ -55,7 +56,7 @@ def dse_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.nda
     sched = cparams[_NSCHED:_NSCHED + 4]
     lmin = cparams[_NSCHED + 4:]
     beta_n = travel_heading(state[2 + n], reverse)
-    e_y, e_th = path_errors(pos[n, 0], pos[n, 1], beta_n, px, py, pth, j)
+    e_y, e_th = pose_errors(pos[n, 0], pos[n, 1], beta_n, xr, yr, thr)
     errs[0] = e_y
     errs[1] = e_th
     errs[2] = 0.0

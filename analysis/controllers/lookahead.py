@@ -22,7 +22,7 @@ from numba import njit
 
 from ..kernel import wrap
 
-__all__ = ["lookahead_length", "nearest_between", "pack_schedule", "path_point_ahead", "path_errors",
+__all__ = ["lookahead_length", "nearest_between", "pack_schedule", "path_point_ahead", "path_errors", "pose_errors",
            "pure_pursuit_curvature", "schedule_lambda", "travel_heading"]
 
 
@@ -95,12 +95,17 @@ def path_point_ahead(px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.nda
 
 
 @njit(cache=True, error_model="numpy")
+def pose_errors(x: float, y: float, beta: float, xr: float, yr: float, thr: float) -> tuple:
+    """Eqs. (13)-(14) against the reference pose ``(xr, yr, thr)``: ``(e_y (m), e_theta (rad))``."""
+    e_y = -math.sin(thr) * (x - xr) + math.cos(thr) * (y - yr)
+    return e_y, wrap(thr - beta)
+
+
+@njit(cache=True, error_model="numpy")
 def path_errors(x: float, y: float, beta: float, px: np.ndarray, py: np.ndarray, pth: np.ndarray,
                 k: int) -> tuple:
     """Eqs. (13)-(14) at path index ``k``: ``(e_y (m), e_theta (rad))`` of a point with travel heading beta."""
-    thr = pth[k]
-    e_y = -math.sin(thr) * (x - px[k]) + math.cos(thr) * (y - py[k])
-    return e_y, wrap(thr - beta)
+    return pose_errors(x, y, beta, px[k], py[k], pth[k])
 
 
 @njit(cache=True, error_model="numpy")
