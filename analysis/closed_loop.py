@@ -36,7 +36,7 @@ import numpy as np
 import sympy as sp
 from numba import njit
 
-from derivations.bsrvh import BSRVHLaw, bsrvh_law
+from derivations.bsrvh import BSRVHLaw, bsrvh_law, xreplace_keep_sat
 from derivations.export import lambdify_matrix, to_casadi
 
 from .params import Config, ConfigError
@@ -94,24 +94,25 @@ def sympy_loop(N: int, reverse: bool = True) -> SympyLoop:
     u0 = kin.L[0] * law.theta_dot_d[0] / kin.v0
     free = {law.z_bar[i]: law.z[i] for i in range(1, N + 1)}
     delta_sat = law.delta_cmd
-    delta_free = sp.atan(u0.xreplace(free))
+    delta_free = sp.atan(xreplace_keep_sat(u0, free))
 
     q = sp.Matrix(kin.state)
     p_dot = kin.positions[N].jacobian(q) * kin.rhs
 
     def loop(delta):
-        rhs = kin.rhs.xreplace({kin.delta: delta})
-        pd = p_dot.xreplace({kin.delta: delta})
+        rhs = xreplace_keep_sat(kin.rhs, {kin.delta: delta})
+        pd = xreplace_keep_sat(p_dot, {kin.delta: delta})
         s_dot = pd[0] / (1 - kappa * e_y)
         f = [pd[1], kappa * s_dot - rhs[2 + N], *[rhs[2 + i - 1] - rhs[2 + i] for i in range(N, 0, -1)]]
-        return sp.Matrix(f).xreplace(to_err)
+        return xreplace_keep_sat(sp.Matrix(f), to_err)
 
     ratios = [law.z[i] / sp.sin(law.psi_max[i]) for i in range(1, N + 1)]
     ratios.append(u0 / sp.tan(law.delta_max))
     params = (kin.v0, *kin.L, *law.gains, *law.psi_max[1:], law.delta_max)
     return SympyLoop(N=N, law=law, state=(e_y, e_th, *[psi[i] for i in range(N, 0, -1)]), kappa=kappa,
                      f_sat=loop(delta_sat), f_free=loop(delta_free),
-                     ratios=sp.Matrix(ratios).xreplace(to_err), delta=delta_sat.xreplace(to_err), params=params)
+                     ratios=xreplace_keep_sat(sp.Matrix(ratios), to_err), delta=xreplace_keep_sat(delta_sat, to_err),
+                     params=params)
 
 
 class ClosedLoop:

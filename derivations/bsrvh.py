@@ -27,12 +27,52 @@ import sympy as sp
 
 from .kinematics import ChainKinematics, derive_chain, normal_unit
 
-__all__ = ["BSRVHLaw", "SteeringConstraint", "bsrvh_law", "sat", "steering_constraint", "wrap"]
+__all__ = ["BSRVHLaw", "SteeringConstraint", "bsrvh_law", "sat", "steering_constraint", "wrap", "xreplace_keep_sat"]
 
 
 def sat(z: sp.Expr, a: sp.Expr, b: sp.Expr) -> sp.Expr:
     """Eq. (27): ``min(max(z, a), b)``."""
     return sp.Min(sp.Max(z, a, evaluate=False), b, evaluate=False)
+
+
+def xreplace_keep_sat(expr, rule: dict):
+    """``expr.xreplace(rule)`` that rebuilds ``Min``/``Max`` unevaluated, as :func:`sat` builds them.
+
+    A plain ``xreplace`` re-evaluates every rebuilt ``Min``/``Max``, and sympy's search for
+    comparable arguments (``_find_localzeros``) dominates: for N = 3 it took ~30 s for the saturated
+    closed loop. Every other node is rebuilt (and evaluated) as by ``xreplace``. Works on matrices
+    elementwise.
+
+    Examples
+    --------
+    >>> x, y = sp.symbols("x y")
+    >>> e = sat(x + y, -1, 1)
+    >>> xreplace_keep_sat(e, {y: 2 * x}) == sat(3 * x, -1, 1)
+    True
+    """
+    if isinstance(expr, sp.MatrixBase):
+        return expr.applyfunc(lambda e: xreplace_keep_sat(e, rule))
+    memo: dict = {}
+
+    def rec(e):
+        if e in rule:
+            return rule[e]
+        if not e.args:
+            return e
+        hit = memo.get(e)
+        if hit is not None:
+            return hit
+        args = [rec(a) for a in e.args]
+        if all(a is b for a, b in zip(args, e.args)):
+            out = e
+        elif isinstance(e, (sp.Min, sp.Max)):
+            out = e.func(*args, evaluate=False)
+        else:
+            out = e.func(*args)
+        memo[e] = out
+        return out
+
+    return rec(sp.sympify(expr))
 
 
 def wrap(a: sp.Expr) -> sp.Expr:
