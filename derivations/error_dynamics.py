@@ -39,6 +39,7 @@ from functools import lru_cache
 import sympy as sp
 
 from .bsrvh import BSRVHLaw, bsrvh_law
+from .cache import disk_cached
 from .kinematics import heading_unit, normal_unit
 
 __all__ = ["ErrorDynamics", "ReducedModel", "error_dynamics", "full_chain_charpoly", "hurwitz_conditions",
@@ -228,6 +229,7 @@ class ErrorDynamics:
 
 
 @lru_cache(maxsize=None)
+@disk_cached
 def error_dynamics(N: int, reverse: bool = True) -> ErrorDynamics:
     """Derive the path-frame error dynamics of the ``N``-trailer chain under unsaturated BS-RVH.
 

@@ -1,0 +1,81 @@
+"""The on-disk derivation cache returns exactly what a fresh derivation returns (derivations/cache.py)."""
+
+from __future__ import annotations
+
+import pickle
+
+import pytest
+import sympy as sp
+
+from derivations import cache
+from derivations.error_dynamics import error_dynamics
+
+
+@pytest.fixture
+def tmp_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.delenv("BSRVH_SYMPY_CACHE", raising=False)
+    cache.cache_dir.cache_clear()
+    yield tmp_path
+    cache.cache_dir.cache_clear()
+
+
+def _fields(ed):
+    return [ed.f_open, ed.f_closed, ed.delta_law, ed.u_N, ed.s_dot, *ed.theta_dot_d[1:], *ed.z[1:], ed.state,
+            ed.law.delta_cmd, ed.law.kin.rhs, ed.jacobian(), ed.feedback_row()]
+
+
+@pytest.mark.parametrize("N", [1, 2])
+def test_cached_error_dynamics_equal_a_fresh_derivation(tmp_cache, N):
+    derive = error_dynamics.uncached
+    fresh = derive(N)
+    path = cache.cache_dir() / f"error_dynamics-N={N}-reverse=True.pkl"
+    assert not path.exists()
+    cached = cache.disk_cached(derive)
+    first = cached(N)  # derives and writes
+    assert path.exists()
+    loaded = cached(N, reverse=True)  # same entry, read back unevaluated
+    for a, b, c in zip(_fields(fresh), _fields(first), _fields(loaded)):
+        assert a == b == c  # structural equality of the expression trees
+    # and numerically, after ordinary (evaluating) use
+    x = {s: 0.01 * (k + 1) for k, s in enumerate(fresh.state)}
+    vals = dict(zip(fresh.params, [0.02, -0.4, 2.65, *[2.5] * N, 1.0, 0.5, 1.0, *[2.0] * N]))
+    diff = (fresh.f_closed - loaded.f_closed).xreplace({**x, **vals})
+    assert all(abs(float(d)) == 0.0 for d in diff)
+
+
+def test_corrupt_entry_is_derived_again(tmp_cache):
+    calls = []
+
+    def f(n: int) -> sp.Expr:
+        calls.append(n)
+        return sp.Symbol("x") ** n
+
+    g = cache.disk_cached(f)
+    assert g(3) == sp.Symbol("x") ** 3
+    path = cache.cache_dir() / "f-n=3.pkl"
+    path.write_bytes(b"not a pickle")
+    assert g(3) == sp.Symbol("x") ** 3 and calls == [3, 3]
+    assert pickle.loads(path.read_bytes()) == sp.Symbol("x") ** 3  # overwritten with a good entry
+    assert g(3) == sp.Symbol("x") ** 3 and calls == [3, 3]  # now read from disk
+
+
+def test_cache_can_be_switched_off(tmp_cache, monkeypatch):
+    monkeypatch.setenv("BSRVH_SYMPY_CACHE", "0")
+    g = cache.disk_cached(lambda n: n + 1)
+    assert g(1) == 2
+    assert not cache.cache_dir().exists()
+
+
+def test_cache_directory_depends_on_the_sources(tmp_cache, monkeypatch):
+    """A change to any derivations/*.py text gives another directory, so stale entries are never read."""
+    before = cache.cache_dir()
+    real = cache.Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited" if self.name == "kinematics.py" else data
+
+    monkeypatch.setattr(cache.Path, "read_bytes", edited)
+    cache.cache_dir.cache_clear()
+    assert cache.cache_dir() != before
