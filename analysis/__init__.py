@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 __version__ = "0.1.0"
@@ -29,3 +30,11 @@ def _numba_cache_dir() -> str:
 
 if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+    if "numba" in sys.modules:
+        # numba was imported first (e.g. ``import numba`` earlier in a notebook) and has already read
+        # its environment; without this its cache would go to __pycache__ with numba's own, weaker
+        # invalidation. The cache locator reads config.CACHE_DIR when a function is decorated, which
+        # happens after this line.
+        from numba.core import config as _numba_config
+
+        _numba_config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
