@@ -97,7 +97,7 @@ def closed_form_equilibrium(cfg: Config, kappa: float) -> np.ndarray:
     return np.array([e_y, 0.0, *psi[::-1]])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _euler_run(state0, L, v0, cparams, sin_psi_max, tan_dmax, reverse, kappa, dt, nsteps):
     """Explicit Euler with the simulator's kernels, exact projection, no steering-rate limit."""
     n = L.shape[0] - 1

@@ -92,7 +92,9 @@ def sympy_loop(N: int, reverse: bool = True) -> SympyLoop:
               law.xr: 0, law.yr: 0, law.thr: 0}
 
     u0 = kin.L[0] * law.theta_dot_d[0] / kin.v0
-    free = {law.z_bar[i]: law.z[i] for i in range(1, N + 1)}
+    free: dict = {}  # z_bar[i] -> z[i] with every inner stage's z_bar already replaced (rear to front)
+    for i in range(N, 0, -1):
+        free[law.z_bar[i]] = xreplace_keep_sat(law.z[i], free)
     delta_sat = law.delta_cmd
     delta_free = sp.atan(xreplace_keep_sat(u0, free))
 
@@ -216,7 +218,7 @@ def _call_rows(fun: ca.Function, x, kappa: float) -> np.ndarray:
 # --- exact projection onto a line / circle and the error <-> absolute maps -------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project(px: float, py: float, kappa: float) -> tuple:
     """Exact nearest point ``(xr, yr, thr)`` on the reference through the origin with tangent 0.
 

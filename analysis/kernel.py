@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["chain_geometry", "cos_psi", "scratch", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
-           "nearest_in_window_bruteforce", "reference_point", "sin_psi", "wrap"]
+           "nearest_in_window_bruteforce", "pose_errors", "reference_point", "sin_psi", "wrap"]
 
 
 TWO_PI = 2.0 * math.pi
@@ -232,45 +232,51 @@ def nearest_in_window(px: float, py: float, xs: np.ndarray, ys: np.ndarray, j_pr
 
 
 @njit(cache=True, error_model="numpy")
+def pose_errors(x: float, y: float, beta: float, xr: float, yr: float, thr: float) -> tuple:
+    """Eqs. (13)-(14): ``(e_y (m), e_theta (rad))`` of a point ``(x, y)`` with travel heading ``beta``
+    against the reference pose ``(xr, yr, thr)``."""
+    e_y = -math.sin(thr) * (x - xr) + math.cos(thr) * (y - yr)
+    return e_y, wrap(thr - beta)
+
+
+@njit(cache=True, error_model="numpy")
 def reference_point(px: float, py: float, xs: np.ndarray, ys: np.ndarray, ths: np.ndarray, j: int,
                     interpolate: bool) -> tuple:
     """Reference pose ``(x_r (m), y_r (m), theta_r (rad))`` for the last trailer at ``(px, py)``.
 
     ``interpolate = False`` is the paper's rule (Section 2.3): the nearest path sample ``j`` itself.
-    ``interpolate = True`` projects the point onto the two polyline segments next to sample ``j``
-    (``[j-1, j]`` and ``[j, j+1]``) and takes the nearer foot point, with ``theta_r`` interpolated
-    linearly between the samples' tangent headings (``theta_j + t wrap(theta_{j+1} - theta_j)``).
-    Because ``j`` is the nearest sample, the nearest point of the polyline lies on one of those two
-    segments; the reference then moves continuously with the trailer instead of in steps of
-    ``ds`` (docs/paths.md: the steps are what makes the steering chatter).
+
+    ``interpolate = True`` treats the samples as a polyline whose tangent heading is interpolated
+    linearly along each segment, ``theta(t) = theta_a + t wrap(theta_{a+1} - theta_a)``, and takes the
+    point ``P(t)`` of segment ``[a, a+1]`` (``a = j-1`` or ``j``) at which the offset ``p - P(t)`` is
+    normal to that tangent: the root of ``g(t) = (p - P(t)) . T(theta(t))``, by one secant step
+    between ``g(0)`` and ``g(1)``. Both neighbouring segments give the same pose at their shared sample
+    (``g = 0`` there), so the pose is a *continuous* function of the trailer position on both sides
+    of the path, unlike the nearest polyline point, which jumps between segments on the inner side
+    of a bend. On a straight line it is the orthogonal projection; on a circle of radius R sampled
+    every ds the pose lies within the sagitta ds^2 / (8 R) of the arc and carries the tangent of the
+    trailer's own polar angle (tests/test_reference_point.py). If neither segment brackets a root
+    (beyond the path ends, or farther from the path than its radius of curvature), the sample ``j``
+    is returned. The secant step's error in ``t`` is of order ``(kappa ds)^2``.
     """
     if not interpolate:
         return xs[j], ys[j], ths[j]
     n = xs.shape[0]
-    bx = xs[j]
-    by = ys[j]
-    bth = ths[j]
-    bestd = (px - bx) ** 2 + (py - by) ** 2
     for a in (j - 1, j):
         if a < 0 or a + 1 >= n:
             continue
-        sx = xs[a + 1] - xs[a]
-        sy = ys[a + 1] - ys[a]
-        ll = sx * sx + sy * sy
-        if ll <= 0.0:
+        c0 = math.cos(ths[a])
+        s0 = math.sin(ths[a])
+        c1 = math.cos(ths[a + 1])
+        s1 = math.sin(ths[a + 1])
+        g0 = (px - xs[a]) * c0 + (py - ys[a]) * s0
+        g1 = (px - xs[a + 1]) * c1 + (py - ys[a + 1]) * s1
+        if g0 < 0.0 or g1 > 0.0 or g0 - g1 <= 0.0:
             continue
-        t = ((px - xs[a]) * sx + (py - ys[a]) * sy) / ll
-        if t <= 0.0 or t >= 1.0:
-            continue
-        fx = xs[a] + t * sx
-        fy = ys[a] + t * sy
-        d = (px - fx) ** 2 + (py - fy) ** 2
-        if d < bestd:
-            bestd = d
-            bx = fx
-            by = fy
-            bth = ths[a] + t * wrap(ths[a + 1] - ths[a])
-    return bx, by, bth
+        t = g0 / (g0 - g1)
+        return (xs[a] + t * (xs[a + 1] - xs[a]), ys[a] + t * (ys[a + 1] - ys[a]),
+                ths[a] + t * wrap(ths[a + 1] - ths[a]))
+    return xs[j], ys[j], ths[j]
 
 
 @njit(cache=True, error_model="numpy")

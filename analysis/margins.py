@@ -172,7 +172,7 @@ def margins(lin: Linearization) -> Margins:
 # --- nonlinear cross-check ----------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain, delay,
                   delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta):
     """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""

@@ -149,7 +149,7 @@ class RunSettings:
     window_points: int = _p("points", "forward search window of the reference-point rule", 2, 100000, kind=int)
     path_ds_m: float = _p("m", "resampling step of reference paths", 0.001, 10.0)
     interpolate_reference: bool = _p("-", "false: the reference pose is the nearest path sample (the paper's "
-                                     "rule); true: the last trailer's foot point on the polyline next to it, "
+                                     "rule); true: a continuous projection onto the path segments next to it, "
                                      "heading interpolated (no steps of kappa ds, no steering chatter)", kind=bool)
 
 

@@ -42,6 +42,8 @@ __all__ = ["Report", "Section", "build_report", "jsonable", "optional_module", "
 
 #: Settings of the region-of-attraction runs in the report (smaller than ``bsrvh roa``'s defaults).
 ROA_SETTINGS = dict(grid=15, samples=120, starts=8, verify_samples=8000, seed=0)
+#: Names of the two reference-point rules, keyed by ``run.interpolate_reference``.
+REFERENCE_RULES = {False: "nearest-sample reference", True: "interpolated reference pose"}
 #: The paper's Table 1 is the N = 2 default; the N = 3 default carries the tuned gains (issue #8).
 CARRIED_OVER_N3 = "carried_over_n3.toml"
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .report import Context, Section, eig_text, fmt
+from .report import REFERENCE_RULES, Context, Section, eig_text, fmt
 
 __all__ = ["Finding", "findings_section"]
 
@@ -131,19 +131,20 @@ def _chatter(ctx: Context) -> Finding | None:
     gain = (f"the steering row of the straight-path linearisation, d delta / d(y_0, theta_0..theta_N), is "
             f"[{fmt(list(K), 4)}], i.e. {rot:.0f} rad of steering per rad of e_theta (rigid rotation about the "
             "last axle)") if K is not None else "the steering gain is not available"
+    rule = cfg.run.interpolate_reference
+    cause = ("so the per-step jump of the reference point (path step "
+             f"{cfg.run.path_ds_m} m) becomes steering chatter." if not rule else
+             "the reference pose moves continuously, so there is no quantisation to amplify.")
+    other = "" if alt is None else (
+        f" With the {REFERENCE_RULES[not rule]} the share is {alt.chatter.rate_limited_pct:.0f} % and the largest "
+        f"command step {alt.chatter.max_command_step_deg:.2f} deg (against {res.chatter.max_command_step_deg:.2f}), "
+        f"at RMSE_y {alt.metrics.rmse_y_m:.4f} m (against {res.metrics.rmse_y_m:.4f}).")
     return Finding("The steering command is smooth enough for the Eq. (28) rate limit to stay inactive "
                    "(implicit in Sections 3.2, 4.2).", "does not hold" if frac > 0.1 else "holds",
                    f"on the circular path the applied steering is rate-limited on {100 * frac:.0f} % of the steps "
-                   f"({'interpolated reference pose' if cfg.run.interpolate_reference else 'nearest-sample reference'}): "
-                   f"{gain}, so the per-step jump of the reference point (path step {cfg.run.path_ds_m} m) becomes "
-                   "steering chatter." + (
-                       "" if alt is None else
-                       f" With the {'nearest-sample reference' if cfg.run.interpolate_reference else 'interpolated reference pose'}"
-                       f" the share is {alt.chatter.rate_limited_pct:.0f} % and the largest command step "
-                       f"{alt.chatter.max_command_step_deg:.2f} deg (against {res.chatter.max_command_step_deg:.2f}),"
-                       f" at RMSE_y {alt.metrics.rmse_y_m:.4f} m (against {res.metrics.rmse_y_m:.4f})."),
+                   f"({REFERENCE_RULES[rule]}): {gain}; {cause}{other}",
                    dict(rate_limited_fraction=frac, steering_row=None if K is None else list(K),
-                        steering_per_e_theta=rot,
+                        steering_per_e_theta=rot, interpolate_reference=rule,
                         other_rule=None if alt is None else alt.chatter.to_dict()),
                    "Table 2 runs, analysis.tune.straight_linearization")
 

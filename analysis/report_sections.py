@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from .report import (Context, Section, _carried_over_n3, config_section, eig_text, fmt, optional_module,
-                     unavailable, ROA_SETTINGS)
+from .report import (REFERENCE_RULES, ROA_SETTINGS, Context, Section, _carried_over_n3, config_section, eig_text, fmt,
+                     optional_module, unavailable)
 
 __all__ = ["DISPLAY", "STEPS"]
 
@@ -67,7 +67,7 @@ def _reference_rule_rows(ctx: Context, sec: Section, rep2) -> list:
 
     cfg = ctx.cfgs[2]
     other = cfg.with_overrides({"run": {"interpolate_reference": not cfg.run.interpolate_reference}})
-    name = {False: "nearest sample", True: "interpolated pose"}
+    name = REFERENCE_RULES
     rows, out = [], []
     for path_name in ("s-curve", "circular", "figure-eight"):
         base = rep2.runs.get(("bsrvh", path_name, 2))
@@ -84,7 +84,7 @@ def _reference_rule_rows(ctx: Context, sec: Section, rep2) -> list:
     if rows:
         sec.table(["path", "reference pose", "status", "RMSE_y [m]", "|psi|max [deg]", "rate-limited steps [%]",
                    "largest step of delta_cmd [deg]"], rows,
-                  "BS-RVH, N = 2: the paper's nearest-sample reference against the foot point on the polyline "
+                  "BS-RVH, N = 2: the paper's nearest-sample reference against the continuous projection "
                   "(run.interpolate_reference, docs/paths.md (b')). The sample rule's steering chatter is an "
                   "artefact of theta_ref moving in steps of kappa ds.")
     circ = rep2.runs.get(("bsrvh", "circular", 2))

@@ -5,7 +5,7 @@ One step ``k``:
 1. rebuild the axle positions and velocities from the state (each L_i exact);
 2. reference point ``j_k`` = nearest path point to the last trailer among ``j_{k-1} .. j_{k-1} + W``
    (``run.window_points``; ``j_{-1} = 0``), and ``C_path = s(j_k) / s(N_p)``; the reference pose is
-   that sample, or with ``run.interpolate_reference`` the foot point on the polyline next to it
+   that sample, or with ``run.interpolate_reference`` a continuous projection onto the segments next to it
    (:func:`analysis.kernel.reference_point`);
 3. ``delta_cmd`` from the controller, then Eq. (28): angle limit, then rate limit from ``delta(k-1)``;
 4. record sample ``k``; stop as *completed* if ``C_path >= C_succ``, as *timeout* if ``k dt >= T_max``;
@@ -199,7 +199,7 @@ def _run_batch(states0, deltas0, code, cparams, L, v0, dt, reverse, sin_psi_max,
                 break
             j, cmd, delta = _sample(state, delta_prev, j, code, cp, L, v0, dt, reverse, sin_psi_max, tan_dmax,
                                     dmax, drate, window, step_max, interp, px, py, pth, ps, pk, pos, vel, trig, errs,
-                                stage)
+                                    stage)
             sum_ey2 += errs[0] * errs[0]
             for i in range(1, n + 1):
                 c = cos_psi(trig, i)
@@ -326,8 +326,8 @@ def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initia
     k, status = _run_recorded(s0, float(delta0), setup.code, setup.cparams, setup.L, setup.v0, setup.dt,
                               setup.reverse, setup.sin_psi_max, setup.tan_delta_max, setup.delta_max,
                               setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ, setup.t_max,
-                              setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa, rec_state, rec_cmd, rec_delta, rec_err, rec_stage,
-                              rec_j, rec_vel)
+                              setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa,
+                              rec_state, rec_cmd, rec_delta, rec_err, rec_stage, rec_j, rec_vel)
     st = rec_stage[:k]
     # views into the preallocated buffers (no copies): the result owns them
     res = dict(
@@ -424,8 +424,8 @@ def simulate_batch(cfg: Config, path: ReferencePath, initial_states: np.ndarray 
     p = setup.path
     _run_batch(states, d0, setup.code, cp, setup.L, setup.v0, setup.dt, setup.reverse, setup.sin_psi_max,
                setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, math.cos(setup.psi_jk), setup.c_succ,
-               setup.t_max, setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa, out_status, out_steps, out_sum, out_psi, out_dsat,
-               out_j, out_state, out_delta)
+               setup.t_max, setup.window, setup.step_max, setup.interpolate, p.x, p.y, p.theta, p.s, p.kappa,
+               out_status, out_steps, out_sum, out_psi, out_dsat, out_j, out_state, out_delta)
     return BatchResult(setup=setup, status=out_status, steps=out_steps, rmse_y_m=np.sqrt(out_sum / out_steps),
                        psi_max_deg=np.degrees(out_psi), completion_pct=p.s[out_j] / p.length * 100.0,
                        saturation_residual_max=out_dsat, final_state=out_state, final_delta=out_delta)

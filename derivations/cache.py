@@ -16,7 +16,7 @@ Examples
 >>> @disk_cached
 ... def double(n: int) -> int:
 ...     return 2 * n
->>> double(21)
+>>> double.uncached(21)  # the plain function; ``double(21)`` would also write the cache entry
 42
 """
 
@@ -60,8 +60,8 @@ def disk_cached(fn: Callable[..., T]) -> Callable[..., T]:
 
     The file name is the function name and its bound arguments with defaults applied, so
     ``f(3)`` and ``f(3, True)`` share an entry. Unreadable or corrupt entries are re-derived and
-    overwritten; a cache directory that cannot be written is silently skipped (the result is still
-    returned).
+    overwritten. If the entry cannot be written (unwritable directory, a result pickle cannot
+    store) the result is still returned and no partial file is left.
     """
     sig = inspect.signature(fn)
 
@@ -88,7 +88,10 @@ def disk_cached(fn: Callable[..., T]) -> Callable[..., T]:
                 tmp_name = tmp.name
                 pickle.dump(out, tmp, protocol=pickle.HIGHEST_PROTOCOL)
             os.replace(tmp_name, path)  # atomic: concurrent writers (pytest-xdist) cannot tear a file
-        except OSError:
+            tmp_name = None
+        except Exception:  # unwritable directory, or a result pickle cannot store: keep the result anyway
+            pass
+        finally:
             if tmp_name is not None and os.path.exists(tmp_name):
                 os.unlink(tmp_name)
         return out

@@ -85,3 +85,25 @@ def test_rootfinder_matches_issue4_closed_form(N, kappa):
     eq = find_equilibrium(cfg, kappa)
     x_root = ClosedLoop(cfg).equilibrium(kappa)
     assert np.max(np.abs(np.asarray(eq.x) - x_root)) < 1e-10
+
+
+@pytest.mark.parametrize("N", [2, 3])
+def test_saturation_free_loop_has_no_saturation_left(N):
+    """f_free drops every stage's sat, inner ones included (they sit inside the outer stages' z)."""
+    import sympy as sp
+
+    from analysis.closed_loop import sympy_loop
+
+    sl = sympy_loop(N)
+    assert not sl.f_free.has(sp.Min, sp.Max)
+    assert sl.f_sat.has(sp.Min, sp.Max)
+
+
+def test_free_and_saturated_loops_agree_where_no_ratio_exceeds_one(model):
+    """Inside the saturation-free set (every |ratio| <= 1) F_free and F are the same function."""
+    rng = np.random.default_rng(3)
+    X = rng.normal(0.0, 0.002, (4000, model.N + 2))
+    inside = np.all(np.abs(model.ratios(X)) <= 1.0, axis=1)
+    assert inside.sum() > 100
+    free = np.array([np.array(model.F_free(x, 0.0)).ravel() for x in X[inside]])
+    assert np.max(np.abs(free - model.f(X[inside], 0.0))) < 1e-12

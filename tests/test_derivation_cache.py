@@ -60,6 +60,12 @@ def test_corrupt_entry_is_derived_again(tmp_cache):
     assert g(3) == sp.Symbol("x") ** 3 and calls == [3, 3]  # now read from disk
 
 
+def test_unpicklable_result_is_returned_and_leaves_no_file(tmp_cache):
+    g = cache.disk_cached(lambda n: (lambda: n))  # a lambda cannot be pickled
+    assert g(4)() == 4
+    assert list(cache.cache_dir().glob("*")) == []
+
+
 def test_cache_can_be_switched_off(tmp_cache, monkeypatch):
     monkeypatch.setenv("BSRVH_SYMPY_CACHE", "0")
     g = cache.disk_cached(lambda n: n + 1)

@@ -1,9 +1,10 @@
-"""Reference-point rule: the paper's nearest sample, and the interpolated foot point (run.interpolate_reference).
+"""Reference-point rule: the paper's nearest sample, and the interpolated pose (run.interpolate_reference).
 
-Tolerances: on a circle of radius R sampled every ds, the polyline lies within the sagitta
-ds^2 / (8 R) of the arc, so the interpolated foot point must be within that of the circle; its heading
-is interpolated between exact vertex tangents and must equal the tangent at the foot's polar angle
-to 1e-9 rad (measured 4e-12 at R = 15.5 m, ds = 0.01 m).
+Tolerances: on a circle of radius R sampled every ds, the chords lie within the sagitta
+ds^2 / (8 R) of the arc, so the interpolated pose must be within that of the circle and its e_y
+within that of the true signed offset; its heading must equal the exact tangent of the nearest
+circle point (the polar angle of the query point) to 1e-9 rad (measured 4.3e-12 at R = 15.5 m,
+ds = 0.01 m; the sample rule is off by up to kappa ds / 2 = 3.2e-4 rad).
 """
 
 from __future__ import annotations
@@ -41,15 +42,25 @@ def test_point_rule_is_the_nearest_sample():
 
 @settings(max_examples=300, deadline=None)
 @given(angle=st.floats(0.05, 2999 * DS / R - 0.05), offset=st.floats(-0.3, 0.3))
-def test_interpolated_foot_lies_on_the_circle_with_its_tangent(angle, offset):
+def test_interpolated_pose_on_a_circle_is_the_exact_projection(angle, offset):
     xs, ys, th = _circle()
     r = R + offset
     px, py = r * math.sin(angle), R - r * math.cos(angle)
     xr, yr, thr = _reference(px, py, xs, ys, th, True)
-    assert abs(math.hypot(xr, yr - R) - R) <= DS**2 / (8 * R) + 1e-12
-    assert abs(thr - math.atan2(xr, R - yr)) <= 1e-9
-    # the foot is the nearest polyline point: no nearer than the circle, farther by at most the sagitta
-    assert math.hypot(px - xr, py - yr) <= abs(offset) + DS**2 / (8 * R) + 1e-12
+    sagitta = DS**2 / (8 * R)
+    assert abs(math.hypot(xr, yr - R) - R) <= sagitta + 1e-12
+    assert abs(thr - angle) <= 1e-9  # the circle's tangent at the query point's polar angle
+    e_y = -math.sin(thr) * (px - xr) + math.cos(thr) * (py - yr)
+    assert abs(e_y + offset) <= sagitta + 1e-12  # left of the path (towards the centre) is positive
+
+
+def test_the_circle_check_fails_for_the_point_rule():
+    """The heading assertion above fails for the nearest sample: off by up to kappa ds / 2."""
+    xs, ys, th = _circle()
+    angle = (1000.5 * DS) / R  # half way between two samples
+    px, py = (R + 0.1) * math.sin(angle), R - (R + 0.1) * math.cos(angle)
+    thr = _reference(px, py, xs, ys, th, False)[2]
+    assert abs(thr - angle) == pytest.approx(0.5 * DS / R, rel=1e-6)
 
 
 @settings(max_examples=200, deadline=None)
@@ -66,25 +77,28 @@ def test_interpolated_reference_on_a_straight_line_is_exact(heading, along, offs
     assert -math.sin(thr) * (px - xr) + math.cos(thr) * (py - yr) == pytest.approx(offset, abs=1e-12)
 
 
-def _max_heading_step(interpolate: bool, step: float = 1e-4) -> float:
-    """Largest change of theta_r while the query point moves ``step`` m at a time along r = R + 2 cm."""
+def _max_heading_rate(interpolate: bool, r: float, step: float = 1e-4) -> float:
+    """Largest |change of theta_r| / |change of polar angle| while the query point moves ``step`` m at a
+    time along the circle of radius ``r`` (same centre as the path)."""
     xs, ys, th = _circle()
-    out = []
-    for a in np.arange(1.0, 1.5, step / (R + 0.02)):
-        out.append(_reference((R + 0.02) * math.sin(a), R - (R + 0.02) * math.cos(a), xs, ys, th, interpolate)[2])
-    return float(np.max(np.abs(np.diff(out))))
+    dphi = step / r
+    out = [_reference(r * math.sin(a), R - r * math.cos(a), xs, ys, th, interpolate)[2]
+           for a in np.arange(1.0, 1.5, dphi)]
+    return float(np.max(np.abs(np.diff(out)))) / dphi
 
 
-def test_interpolated_reference_moves_continuously():
-    """theta_r changes by about kappa * step per step (Lipschitz), with margin 2."""
-    assert _max_heading_step(True) <= 2.0 * 1e-4 / R
+@pytest.mark.parametrize("offset", [-0.3, 0.02, 0.3])
+def test_interpolated_reference_moves_continuously(offset):
+    """On both sides of the bend theta_r turns with the query point's polar angle (rate 1, measured
+    1.00000007), never in jumps; bound 1.01."""
+    assert _max_heading_rate(True, R + offset) <= 1.01
 
 
 def test_continuity_check_fails_for_the_point_rule():
-    """The same check fails for the nearest-sample rule: theta_r jumps by kappa * ds = 6.5e-4 rad."""
-    jump = _max_heading_step(False)
-    assert jump > 2.0 * 1e-4 / R
-    assert jump == pytest.approx(DS / R, rel=1e-9)
+    """The same check fails for the nearest-sample rule: theta_r jumps by kappa ds = 6.5e-4 rad."""
+    rate = _max_heading_rate(False, R + 0.02)
+    assert rate > 1.01
+    assert rate * 1e-4 / (R + 0.02) == pytest.approx(DS / R, rel=1e-9)
 
 
 @pytest.mark.parametrize("path_name", ["s-curve", "circular", "figure-eight"])

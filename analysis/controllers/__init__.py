@@ -12,7 +12,8 @@ Common signature (units: m, rad, m/s)::
 ``j`` is the reference-point index of the last trailer and ``(xr, yr, thr)`` its reference pose
 (the sample ``j`` itself, or the interpolated foot point with ``run.interpolate_reference``; see
 :func:`analysis.kernel.reference_point`); the tracking errors of Eqs. (13)-(14) are taken against
-that pose. ``px, py, pth, ps, pk`` are the path arrays (x, y, theta, s, kappa). ``errs`` (3) and ``stage`` (5, N+1) receive diagnostics.
+that pose. ``px, py, pth, ps, pk`` are the path arrays (x, y, theta, s, kappa). ``errs`` (3) and
+``stage`` (5, N+1) receive diagnostics.
 """
 
 from __future__ import annotations
@@ -59,8 +60,8 @@ def controller_spec(name: str) -> ControllerSpec:
 @njit(cache=True, error_model="numpy", inline="always")
 def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
             xr: float, yr: float, thr: float, px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray,
-            pk: np.ndarray, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float, errs: np.ndarray,
-            stage: np.ndarray) -> float:
+            pk: np.ndarray, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float,
+            errs: np.ndarray, stage: np.ndarray) -> float:
     """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28).
 
     Inlined (``inline="always"``, numba IR level) into the simulation loops, as are ``_sample``

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernel import wrap
+from ..kernel import pose_errors, wrap
 
 __all__ = ["bsrvh_law", "pack_bsrvh"]
 
@@ -32,12 +32,9 @@ def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.n
     k_ct = cparams[0]
     k_soft = cparams[1]
     k_head = cparams[2]
-    dx = pos[n, 0] - xr
-    dy = pos[n, 1] - yr
-    e_y = -math.sin(thr) * dx + math.cos(thr) * dy  # Eq. (13)
     th_n = state[2 + n]
     beta = wrap(th_n + math.pi) if reverse else wrap(th_n)  # Eq. (14)
-    e_th = wrap(thr - beta)
+    e_y, e_th = pose_errors(pos[n, 0], pos[n, 1], beta, xr, yr, thr)  # Eqs. (13)-(14)
     e_h = wrap(e_th - math.atan(k_ct * e_y / (k_soft + abs(v0))))  # Eq. (15)
     errs[0] = e_y
     errs[1] = e_th

@@ -39,9 +39,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernel import wrap
+from ..kernel import pose_errors, wrap
 from ..params import ConfigError
-from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_errors, path_point_ahead, pose_errors,
+from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_errors, path_point_ahead,
                         schedule_lambda, travel_heading)
 
 __all__ = ["articulation_gains", "curv_law", "pack_curv"]

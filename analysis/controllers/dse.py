@@ -33,8 +33,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernel import wrap
-from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_point_ahead, pose_errors,
+from ..kernel import pose_errors, wrap
+from .lookahead import (lookahead_length, nearest_between, pack_schedule, path_point_ahead,
                         pure_pursuit_curvature, schedule_lambda, travel_heading)
 
 __all__ = ["dse_law", "pack_dse"]

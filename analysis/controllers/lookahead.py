@@ -20,9 +20,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernel import wrap
+from ..kernel import pose_errors, wrap
 
-__all__ = ["lookahead_length", "nearest_between", "pack_schedule", "path_point_ahead", "path_errors", "pose_errors",
+__all__ = ["lookahead_length", "nearest_between", "pack_schedule", "path_point_ahead", "path_errors",
            "pure_pursuit_curvature", "schedule_lambda", "travel_heading"]
 
 
@@ -92,13 +92,6 @@ def path_point_ahead(px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.nda
     f = (target - ps[m]) / (ps[m + 1] - ps[m])
     return (px[m] + f * (px[m + 1] - px[m]), py[m] + f * (py[m + 1] - py[m]),
             pth[m] + f * (pth[m + 1] - pth[m]), m)
-
-
-@njit(cache=True, error_model="numpy")
-def pose_errors(x: float, y: float, beta: float, xr: float, yr: float, thr: float) -> tuple:
-    """Eqs. (13)-(14) against the reference pose ``(xr, yr, thr)``: ``(e_y (m), e_theta (rad))``."""
-    e_y = -math.sin(thr) * (x - xr) + math.cos(thr) * (y - yr)
-    return e_y, wrap(thr - beta)
 
 
 @njit(cache=True, error_model="numpy")
