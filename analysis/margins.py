@@ -39,11 +39,11 @@ from .controllers import control as controller_dispatch
 from .controllers import controller_spec
 from .kernel import chain_geometry, euler_step, nearest_in_window, reference_point, scratch, wrap
 from .linearize import Linearization
-from .params import Config
+from .params import Config, ConfigError
 from .paths import ReferencePath, Segment, from_profile
 
-__all__ = ["CrossCheck", "Margins", "crosscheck", "exact_delay_steps", "exact_gain_interval", "margins",
-           "simulate_modified"]
+__all__ = ["CrossCheck", "Margins", "SettledTurn", "crosscheck", "exact_delay_steps", "exact_gain_interval", "margins",
+           "settled_turn", "simulate_modified"]
 
 
 @dataclass(frozen=True)
@@ -174,8 +174,10 @@ def margins(lin: Linearization) -> Margins:
 
 @njit(cache=True, error_model="numpy")
 def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain, delay,
-                  delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta):
-    """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps."""
+                  delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta, out_state):
+    """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps.
+
+    The last state reached is written to ``out_state``."""
     n = L.shape[0] - 1
     state = state0.copy()
     nxt, pos, vel, trig, errs, stage = scratch(state)
@@ -195,6 +197,7 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
         out_ey[k] = errs[0]
         out_delta[k] = delta - delta_ref
         euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+        out_state[:] = nxt
         for i in range(1, n + 1):
             if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
                 return k + 1
@@ -203,34 +206,134 @@ def _run_modified(state0, code, cparams, L, v0, dt, sin_psi_max, tan_dmax, dmax,
     return steps
 
 
+#: Arc length (m) at which the curvature cross-check starts, so that the reference pose lies inside the path.
+ARC_START_M = 0.5
+#: Simulated time (s) for the nominal loop to settle into the simulator's own steady turn (the slow pair
+#: decays at ~0.01 1/s in the Euler simulation: 1500 s leave ~3e-7 of the start error).
+SETTLE_S = 1500.0
+#: Path step (m) and search window (points, 2 m) of the curvature runs: on chords of an arc the reference pose
+#: ripples by the sagitta ds^2 / (8 R) = 8e-7 m at 0.01 m, a floor near the 1e-5 m perturbation; 8e-9 m here.
+TURN_PATH_DS_M, TURN_WINDOW_POINTS = 0.001, 2000
+
+
+def _turn_cfg(cfg: Config) -> Config:
+    """Settings of the curvature runs: interpolated reference pose on a finely sampled arc."""
+    return cfg.with_overrides({"run": {"interpolate_reference": True, "path_ds_m": TURN_PATH_DS_M,
+                                       "window_points": TURN_WINDOW_POINTS}})
+
+
+def modified_run_path(cfg: Config, horizon_s: float, kappa: float = 0.0) -> ReferencePath:
+    """The path of :func:`simulate_modified`: a line (``kappa = 0``) or an arc long enough for ``horizon_s``."""
+    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0 + ARC_START_M
+    name = "straight-long" if kappa == 0.0 else "arc-long"
+    return from_profile(name, [Segment(length, kappa, kappa)], cfg.run.path_ds_m)
+
+
+def _arc_pose(kappa: float, s: float) -> tuple[float, float, float]:
+    """Pose (m, m, rad) at arc length ``s`` of an arc of curvature ``kappa`` from the origin along +x."""
+    return math.sin(kappa * s) / kappa, (1.0 - math.cos(kappa * s)) / kappa, kappa * s
+
+
+def _run(cfg: Config, path: ReferencePath, state0: np.ndarray, steps: int, gain: float, delay: int,
+         delta_ref: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_run_modified`` with the setup of ``cfg`` and ``path``: ``(e_y, delta - delta_ref, last state)``."""
+    from .simulate import make_setup
+
+    setup = make_setup(cfg, path, "bsrvh")
+    out, out_d, last = np.zeros(steps), np.zeros(steps), np.empty_like(state0)
+    k = _run_modified(state0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt,
+                      setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
+                      steps, float(gain), int(delay), float(delta_ref), setup.window, setup.step_max,
+                      setup.interpolate, path.x, path.y, path.theta, path.s, path.kappa, out, out_d, last)
+    return out[:k], out_d[:k], last
+
+
+@dataclass(frozen=True)
+class SettledTurn:
+    """The simulator's own steady turn at ``kappa``: error state (m, rad; ``e_y, e_theta, psi_N..psi_1``),
+    steering (rad) and how far it is from the continuous-time equilibrium of issue #4."""
+
+    kappa: float
+    x: np.ndarray
+    delta_rad: float
+    x_ct: np.ndarray
+    delta_ct_rad: float
+    residual_m: float  # max |e_y - final e_y| over the last 20 s of settling
+
+
+def settled_turn(cfg: Config, kappa: float, settle_s: float = SETTLE_S) -> SettledTurn:
+    """Run the nominal loop (interpolated reference pose) from the CT steady turn until it settles.
+
+    Euler in absolute coordinates moves the steady turn by O(dt) from the continuous-time one
+    (``e_y`` by about 0.2 mm at the paper's point): a perturbation analysis of the simulator must
+    start from, and measure against, the simulator's own fixed point.
+    """
+    from .closed_loop import absolute_from_error, error_from_absolute
+    from .linearize import find_equilibrium
+
+    cfg = _turn_cfg(cfg)
+    eq = find_equilibrium(cfg, kappa)
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    path = modified_run_path(cfg, settle_s, kappa)
+    x_ct = np.array(eq.x, dtype=float)
+    s0 = absolute_from_error(x_ct, L, _arc_pose(kappa, ARC_START_M), cfg.run.reverse)[0]
+    steps = int(round(settle_s / cfg.run.dt_s))
+    tail = int(round(20.0 / cfg.run.dt_s))
+    e_y, d, last = _run(cfg, path, s0, steps, 1.0, 0, float(eq.delta_rad))
+    if e_y.size < steps:
+        raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop does not settle into a steady turn")
+    x_last = error_from_absolute(last[None, :], L, kappa, cfg.run.reverse)[0]
+    return SettledTurn(kappa=float(kappa), x=x_last, delta_rad=float(eq.delta_rad + d[-1]), x_ct=x_ct,
+                       delta_ct_rad=float(eq.delta_rad), residual_m=float(np.max(np.abs(e_y[-tail:] - e_y[-1]))))
+
+
 def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float = 240.0,
-                      e_y0_m: float = 1e-5, path: ReferencePath | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Nonlinear straight-path run with a scaled and/or delayed steering command.
+                      e_y0_m: float = 1e-5, path: ReferencePath | None = None,
+                      turn: SettledTurn | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Nonlinear run with a scaled and/or delayed steering command, about a steady state.
 
-    Returns ``(e_y, delta)``: lateral error (m) and applied steering angle (rad) per step.
+    Returns ``(e_y - e_y*, delta - delta*)``: lateral error (m) and applied steering angle (rad) per
+    step, relative to the steady state (zero on the straight path). The series is cut at a jackknife.
 
-    The chain starts straight and parallel to the path, offset ``e_y0_m`` to the left. The default
-    is 10 micrometres because the loop gain is huge (about 10 deg of steering per mm of ``e_y`` at
-    the paper's gains): a millimetre already drives Eq. (28)'s rate limit and the cascade's
-    ``asin`` saturation, and the run then leaves the (millimetre-sized) basin. The series is cut at a
-    jackknife.
+    ``turn = None``: straight path; the chain starts straight and parallel to it, offset ``e_y0_m``
+    to the left. The default is 10 micrometres because the loop gain is huge (about 10 deg of
+    steering per mm of ``e_y`` at the paper's gains): a millimetre already drives Eq. (28)'s rate
+    limit and the cascade's ``asin`` saturation, and the run then leaves the (millimetre-sized) basin.
+
+    ``turn`` (:func:`settled_turn`): on an arc of curvature ``turn.kappa``, from the simulator's own
+    steady turn with ``e_y`` shifted by ``e_y0_m``, the steering scaled about ``turn.delta_rad``
+    (so the steady turn stays a fixed point for every gain and delay); returned as the difference
+    to the same run started exactly at the steady turn. The run uses the interpolated
+    reference pose (``run.interpolate_reference``): with the nearest-sample rule the chatter keeps the
+    lightly damped pair going (docs/linearization.md), and no growth rate near zero could be measured.
     """
     from .simulate import default_initial_state, make_setup
 
+    kappa = 0.0 if turn is None else turn.kappa
+    if turn is not None:
+        cfg = _turn_cfg(cfg)
     if path is None:
-        length = abs(cfg.run.v0_m_s) * horizon_s + 20.0
-        path = from_profile("straight-long", [Segment(length, 0.0, 0.0)], cfg.run.path_ds_m)
-    setup = make_setup(cfg, path, "bsrvh")
-    s0 = default_initial_state(setup)
-    s0[1] += e_y0_m
-    steps = int(round(horizon_s / setup.dt))
-    out = np.zeros(steps)
-    out_d = np.zeros(steps)
-    k = _run_modified(s0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt,
-                      setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
-                      steps, float(gain), int(delay_steps), 0.0, setup.window, setup.step_max, setup.interpolate,
-                      path.x, path.y, path.theta, path.s, path.kappa, out, out_d)
-    return out[:k], out_d[:k]
+        path = modified_run_path(cfg, horizon_s, kappa)
+    steps = int(round(horizon_s / cfg.run.dt_s))
+    if turn is None:
+        s0 = default_initial_state(make_setup(cfg, path, "bsrvh"))
+        s0[1] += e_y0_m
+        e_y, d, _ = _run(cfg, path, s0, steps, gain, delay_steps, 0.0)
+        return e_y, d
+    from .closed_loop import absolute_from_error
+
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    x0 = turn.x.copy()
+    x0[0] += e_y0_m
+    ref = _arc_pose(kappa, ARC_START_M)
+    e_y, d, _ = _run(cfg, path, absolute_from_error(x0, L, ref, cfg.run.reverse)[0], steps, gain, delay_steps,
+                     turn.delta_rad)
+    # the same run without the perturbation: the sampled arc forces a tiny ripple (chords, ~1e-8 m) that the
+    # difference removes, leaving the perturbation's own response
+    e_y_0, d_0, _ = _run(cfg, path, absolute_from_error(turn.x, L, ref, cfg.run.reverse)[0], steps, gain,
+                         delay_steps, turn.delta_rad)
+    k = min(e_y.size, e_y_0.size)
+    return e_y[:k] - e_y_0[:k], d[:k] - d_0[:k]
 
 
 def growth_rate(e_y: np.ndarray, dt: float, horizon_s: float) -> float:
@@ -274,15 +377,22 @@ class CrossCheck:
 
 def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizon_s: float = 240.0,
                e_y0_m: float = 1e-5, iters: int = 12) -> CrossCheck:
-    """Bisect the gain factor (both sides of 1) and the delay (whole steps) at which the simulation diverges."""
+    """Bisect the gain factor (both sides of 1) and the delay (whole steps) at which the simulation diverges.
+
+    At a curvature equilibrium (``lin.kappa != 0``) the runs start from the simulator's own steady turn
+    (:func:`settled_turn`) on a finely sampled arc with the interpolated reference pose, and the
+    signals are the differences to the unperturbed run (:func:`simulate_modified`). A run diverges if
+    the fitted growth rate of ``e_y`` or of the steering is not negative.
+    """
     m = m or margins(lin)
-    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0
-    path = from_profile("straight-long", [Segment(length, 0.0, 0.0)], cfg.run.path_ds_m)
+    kappa = float(lin.kappa)
+    turn = None if kappa == 0.0 else settled_turn(cfg, kappa)
+    path = modified_run_path(cfg if turn is None else _turn_cfg(cfg), horizon_s, kappa)
 
     def stable(gain=1.0, delay=0):
         # both signals: a fast (delay-induced) mode shows in the steering long before it shows in e_y
         return all(growth_rate(s, cfg.run.dt_s, horizon_s) < 0.0
-                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path))
+                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path, turn))
 
     gains = []
     for k_lin in m.gain_interval_dt:

@@ -349,8 +349,10 @@ def _margins(ctx: Context) -> Section:
               "open loop is unstable).")
     sec.data["issue4"] = data
     rows, cross = [], {}
-    for label, cfg in _linear_cases(ctx):
-        lin_ = lz.linearize(cfg)
+    curves = [(f"N = {n}, kappa = {sign}1/15.5", ctx.cfgs[n], sign_v / 15.5)
+              for n in sorted(ctx.cfgs) for sign, sign_v in (("+", 1.0), ("-", -1.0))]
+    for label, cfg, kappa in [(lab, c, 0.0) for lab, c in _linear_cases(ctx)] + curves:
+        lin_ = lz.linearize(cfg, kappa=kappa)
         if not mg.margins(lin_).nominal_stable:
             continue
         c = mg.crosscheck(cfg, lin_).to_dict()
@@ -361,7 +363,9 @@ def _margins(ctx: Context) -> Section:
         sec.table(["case", "gain interval (Euler linear)", "gain interval (nonlinear simulation)",
                    "delay limit [steps] (linear)", "delay limit [steps] (simulation)"], rows,
                   "analysis.margins.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
-                  "by whole steps, bisected until a 10 um offset grows (straight path, 240 s). '-' = no limit found.")
+                  "by whole steps, bisected until a 10 um offset grows (240 s; on the curves from the simulator's own "
+                  "steady turn, interpolated reference pose, differential signals: docs/linearization.md). "
+                  "'-' = no limit found.")
     sec.data["crosscheck"] = cross
     return sec
 

@@ -14,6 +14,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 import numba
@@ -36,13 +37,14 @@ def _best_of(fn, repeat: int) -> tuple[float, float]:
     return min(walls), float(np.median(walls))
 
 
-def single_run_ns_per_step(repeat: int = 5) -> dict:
-    cfg = load_config()
+def single_run_ns_per_step(repeat: int = 5, controller: str = "bsrvh", interpolate: bool = False) -> dict:
+    cfg = load_config().with_overrides({"run": {"interpolate_reference": interpolate}})
     path = builtin_path("figure-eight", cfg.run.path_ds_m)
-    res = simulate(cfg, path)  # warm-up (JIT or cache load)
+    res = simulate(cfg, path, controller)  # warm-up (JIT or cache load)
     steps = res.metrics.steps
-    wall, median = _best_of(lambda: simulate(cfg, path), repeat)
-    return dict(name="single run (BS-RVH, N=2, figure-eight)", steps=steps, wall_s=wall, ns_per_step=wall / steps * 1e9,
+    wall, median = _best_of(lambda: simulate(cfg, path, controller), repeat)
+    label = f"single run ({controller.upper()}, N=2, figure-eight{', interpolated ref.' if interpolate else ''})"
+    return dict(name=label, steps=steps, wall_s=wall, ns_per_step=wall / steps * 1e9,
                 ns_per_step_median=median / steps * 1e9)
 
 
@@ -67,49 +69,71 @@ def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int =
                 threads=numba.get_num_threads())
 
 
-def cli_wall(args: list[str], repeat: int = 3) -> dict:
+def cli_wall(args: list[str], repeat: int = 3, cold: bool = False) -> dict:
+    """Best wall time of ``bsrvh ARGS``; ``cold``: every run with empty numba and sympy caches (a fresh machine)."""
     exe = shutil.which("bsrvh") or os.path.join(os.path.dirname(sys.executable), "bsrvh")
+    name = "bsrvh " + " ".join(args) + (" (empty caches)" if cold else "")
     if not os.path.exists(exe):
-        return dict(name="bsrvh " + " ".join(args), wall_s=None, note="bsrvh not installed")
+        return dict(name=name, wall_s=None, note="bsrvh not installed")
     walls = []
     rss = 0
     for _ in range(repeat):
+        env = dict(os.environ)
+        tmp = None
+        if cold:
+            tmp = tempfile.mkdtemp(prefix="bsrvh_bench_cache_")
+            env.pop("NUMBA_CACHE_DIR", None)
+            env["XDG_CACHE_HOME"] = tmp
         t = time.perf_counter()
-        proc = subprocess.run([exe, *args], capture_output=True, text=True)
+        proc = subprocess.run([exe, *args], capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - t)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         rss = max(rss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
         if proc.returncode != 0:
-            return dict(name="bsrvh " + " ".join(args), wall_s=None, note=f"exit {proc.returncode}: "
+            return dict(name=name, wall_s=None, note=f"exit {proc.returncode}: "
                         + (proc.stderr.strip().splitlines() or [""])[-1])
-    return dict(name="bsrvh " + " ".join(args), wall_s=min(walls), peak_rss_mib=rss / 1024.0)
+    return dict(name=name, wall_s=min(walls), peak_rss_mib=rss / 1024.0)
+
+
+def _figure(row: dict) -> str:
+    if "ns_per_step" in row:
+        return f"{row['ns_per_step']:.0f} ns/step (median {row['ns_per_step_median']:.0f})"
+    if "state_steps_per_s" in row:
+        return (f"{row['state_steps_per_s']:.3g} steps/s (median {row['state_steps_per_s_median']:.3g}, "
+                f"{row['threads']} threads)")
+    if "wall_s" in row:
+        return f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB" if row["wall_s"] else row.get("note", "n/a")
+    if "peak_rss_mib" in row:
+        return f"{row['peak_rss_mib']:.0f} MiB"
+    return ""
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000")
+    ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000; no cold-cache run")
     a = ap.parse_args()
     load = os.getloadavg()[0]
-    rows = [single_run_ns_per_step(), batch_throughput(1_000 if a.quick else 10_000),
-            cli_wall(["reproduce"]), cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1)]
-    rows.append(dict(name="peak memory of this process", peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
-    rows.append(dict(name="machine", cpus=os.cpu_count(), load_avg_1min_at_start=load))
+    rows = [dict(single_run_ns_per_step(), target="<= 1000 ns"),
+            dict(batch_throughput(1_000 if a.quick else 10_000), target=">= 1e7 steps/s"),
+            dict(cli_wall(["reproduce"]), target="<= 5 s"),
+            dict(cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1), target="(< 120 s)"),
+            dict(single_run_ns_per_step(interpolate=True), target="-"),
+            dict(single_run_ns_per_step(controller="curv"), target="-")]
+    if not a.quick:
+        rows.append(dict(cli_wall(["reproduce"], repeat=1, cold=True), target="(first run ever)"))
+    rows.append(dict(name="peak memory of this process", target="-",
+                     peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
+    machine = dict(name="machine", cpus=os.cpu_count(), load_avg_1min_at_start=load)
     if a.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps([*rows, machine], indent=2))
         return 0
-    print(f"{'benchmark':<48}{'figure':>26}{'target':>18}")
-    r = rows
-    print(f"{r[0]['name']:<48}{r[0]['ns_per_step']:>20.0f} ns/step{'<= 1000 ns':>18}"
-          f"   (median {r[0]['ns_per_step_median']:.0f})")
-    print(f"{r[1]['name']:<48}{r[1]['state_steps_per_s']:>17.3g} steps/s{'>= 1e7':>18}"
-          f"   (median {r[1]['state_steps_per_s_median']:.3g}, {r[1]['threads']} threads)")
-    for row in r[2:4]:
-        fig = f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB" if row.get("wall_s") else row.get("note", "n/a")
-        tgt = "<= 5 s" if "reproduce" in row["name"] else "<= 120 s"
-        print(f"{row['name']:<48}{fig:>26}{tgt:>18}")
-    print(f"{r[4]['name']:<48}{r[4]['peak_rss_mib']:>22.0f} MiB")
-    print(f"{r[5]['cpus']} CPUs, 1-min load average {r[5]['load_avg_1min_at_start']:.2f} at start (figures are best of"
-          " repeats; the medians show how noisy the machine was)")
+    print(f"{'benchmark':<62}{'figure':>46}{'target':>18}")
+    for row in rows:
+        print(f"{row['name']:<62}{_figure(row):>46}{row['target']:>18}")
+    print(f"{machine['cpus']} CPUs, 1-min load average {load:.2f} at start (figures are the best of repeats; the "
+          "medians show how noisy the machine was)")
     return 0
 
 

@@ -150,6 +150,28 @@ def test_margins_and_simulation_crosscheck(cfg2):
     assert abs(cc.delay_steps_sim * cfg2.run.dt_s - m.delay_margin_s) < 0.05
 
 
+@pytest.mark.parametrize("kappa", [1 / 15.5, -1 / 15.5])
+def test_margins_crosscheck_on_the_curve(cfg2, kappa):
+    """On the circle (from the simulator's own steady turn, interpolated pose, differential signals) the
+    simulated lower gain limit is within 1 % of the Euler-linear one (measured +0.5 %) and the delay limit
+    within one step (measured equal)."""
+    lin = linearize(cfg2, kappa=kappa)
+    m = margins(lin)
+    cc = crosscheck(cfg2, lin, m)
+    assert cc.gain_interval_sim[0] == pytest.approx(m.gain_interval_dt[0], rel=0.01)
+    assert abs(cc.delay_steps_sim - m.delay_steps_dt) <= 1
+
+
+def test_settled_turn_is_the_simulator_fixed_point(cfg2):
+    """The settled state no longer moves (residual of e_y over the last 20 s < 1e-7 m, measured 6.5e-9) and
+    differs from the continuous-time equilibrium by the O(dt) Euler shift (0.2 mm in e_y)."""
+    from analysis.margins import settled_turn
+
+    tr = settled_turn(cfg2, 1 / 15.5)
+    assert tr.residual_m < 1e-7
+    assert 1e-5 < abs(tr.x[0] - tr.x_ct[0]) < 1e-3
+
+
 def test_cli_json(capsys):
     assert main(["linearize", "--equilibrium", "curvature", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
