@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from .params import ConfigError
+from .paths import C_RADIUS_M
 from .report import (REFERENCE_RULES, ROA_SETTINGS, Context, Section, _carried_over_n3, config_section, eig_text, fmt,
                      optional_module, unavailable)
 
@@ -349,13 +351,18 @@ def _margins(ctx: Context) -> Section:
               "open loop is unstable).")
     sec.data["issue4"] = data
     rows, cross = [], {}
-    curves = [(f"N = {n}, kappa = {sign}1/15.5", ctx.cfgs[n], sign_v / 15.5)
+    curves = [(f"N = {n}, kappa = {sign}1/{C_RADIUS_M:g}", ctx.cfgs[n], sign_v / C_RADIUS_M)
               for n in sorted(ctx.cfgs) for sign, sign_v in (("+", 1.0), ("-", -1.0))]
+    skipped = []
     for label, cfg, kappa in [(lab, c, 0.0) for lab, c in _linear_cases(ctx)] + curves:
-        lin_ = lz.linearize(cfg, kappa=kappa)
-        if not mg.margins(lin_).nominal_stable:
+        try:
+            lin_ = lz.linearize(cfg, kappa=kappa)
+            if not mg.margins(lin_).nominal_stable:
+                continue
+            c = mg.crosscheck(cfg, lin_).to_dict()
+        except ConfigError as e:  # e.g. no steady turn at this curvature for a user configuration
+            skipped.append(f"{label}: {e}")
             continue
-        c = mg.crosscheck(cfg, lin_).to_dict()
         cross[label] = c
         rows.append([label, fmt(c["gain_interval_linear_dt"], 4), fmt(c["gain_interval_sim"], 4),
                      str(c["delay_steps_linear"]), str(c["delay_steps_sim"])])
@@ -365,7 +372,9 @@ def _margins(ctx: Context) -> Section:
                   "analysis.margins.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
                   "by whole steps, bisected until a 10 um offset grows (240 s; on the curves from the simulator's own "
                   "steady turn, interpolated reference pose, differential signals: docs/linearization.md). "
-                  "'-' = no limit found.")
+                  "'-' = no limit found or not determined (see gain_notes in report.json: where the verdict is "
+                  "not monotone in the gain the limit is left open)." + ("" if not skipped else
+                                                                         " Skipped: " + "; ".join(skipped)))
     sec.data["crosscheck"] = cross
     return sec
 

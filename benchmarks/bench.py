@@ -37,7 +37,7 @@ def _best_of(fn, repeat: int) -> tuple[float, float]:
     return min(walls), float(np.median(walls))
 
 
-def single_run_ns_per_step(repeat: int = 5, controller: str = "bsrvh", interpolate: bool = False) -> dict:
+def single_run_ns_per_step(repeat: int = 10, controller: str = "bsrvh", interpolate: bool = False) -> dict:
     cfg = load_config().with_overrides({"run": {"interpolate_reference": interpolate}})
     path = builtin_path("figure-eight", cfg.run.path_ds_m)
     res = simulate(cfg, path, controller)  # warm-up (JIT or cache load)
@@ -48,7 +48,7 @@ def single_run_ns_per_step(repeat: int = 5, controller: str = "bsrvh", interpola
                 ns_per_step_median=median / steps * 1e9)
 
 
-def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int = 3) -> dict:
+def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int = 4) -> dict:
     cfg = load_config().with_overrides({"run": {"t_max_s": t_sim}})
     path = builtin_path("straight", cfg.run.path_ds_m)
     setup = make_setup(cfg, path)
@@ -69,31 +69,36 @@ def batch_throughput(n_states: int = 10_000, t_sim: float = 100.0, repeat: int =
                 threads=numba.get_num_threads())
 
 
+def _run_child(argv: list[str], env: dict) -> tuple[float, int, float, str]:
+    """Run one child process: (wall s, exit code, its own peak RSS MiB, last stderr line)."""
+    t = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)  # this child's rusage alone (RUSAGE_CHILDREN would be cumulative)
+    wall = time.perf_counter() - t
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return wall, proc.returncode, usage.ru_maxrss / 1024.0, (err.strip().splitlines() or [""])[-1]
+
+
 def cli_wall(args: list[str], repeat: int = 3, cold: bool = False) -> dict:
     """Best wall time of ``bsrvh ARGS``; ``cold``: every run with empty numba and sympy caches (a fresh machine)."""
     exe = shutil.which("bsrvh") or os.path.join(os.path.dirname(sys.executable), "bsrvh")
     name = "bsrvh " + " ".join(args) + (" (empty caches)" if cold else "")
     if not os.path.exists(exe):
         return dict(name=name, wall_s=None, note="bsrvh not installed")
-    walls = []
-    rss = 0
+    walls, rss = [], 0.0
     for _ in range(repeat):
         env = dict(os.environ)
-        tmp = None
-        if cold:
-            tmp = tempfile.mkdtemp(prefix="bsrvh_bench_cache_")
-            env.pop("NUMBA_CACHE_DIR", None)
-            env["XDG_CACHE_HOME"] = tmp
-        t = time.perf_counter()
-        proc = subprocess.run([exe, *args], capture_output=True, text=True, env=env)
-        walls.append(time.perf_counter() - t)
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
-        rss = max(rss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
-        if proc.returncode != 0:
-            return dict(name=name, wall_s=None, note=f"exit {proc.returncode}: "
-                        + (proc.stderr.strip().splitlines() or [""])[-1])
-    return dict(name=name, wall_s=min(walls), peak_rss_mib=rss / 1024.0)
+        with tempfile.TemporaryDirectory(prefix="bsrvh_bench_cache_") as tmp:
+            if cold:
+                env.pop("NUMBA_CACHE_DIR", None)
+                env["XDG_CACHE_HOME"] = tmp
+            wall, code, peak, last = _run_child([exe, *args], env)
+        walls.append(wall)
+        rss = max(rss, peak)
+        if code != 0:
+            return dict(name=name, wall_s=None, note=f"exit {code}: {last}")
+    return dict(name=name, wall_s=min(walls), peak_rss_mib=rss)
 
 
 def _figure(row: dict) -> str:
@@ -103,7 +108,9 @@ def _figure(row: dict) -> str:
         return (f"{row['state_steps_per_s']:.3g} steps/s (median {row['state_steps_per_s_median']:.3g}, "
                 f"{row['threads']} threads)")
     if "wall_s" in row:
-        return f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB" if row["wall_s"] else row.get("note", "n/a")
+        if not row["wall_s"]:
+            return row.get("note", "n/a")
+        return f"{row['wall_s']:.2f} s, {row.get('peak_rss_mib', 0):.0f} MiB"
     if "peak_rss_mib" in row:
         return f"{row['peak_rss_mib']:.0f} MiB"
     return ""

@@ -202,3 +202,26 @@ def test_carried_over_n3_gains_are_unstable():
         assert v.verdict == "unstable" and v.agree
     tuned = assess(linearize(load_config(trailers=3)))
     assert tuned.verdict == "stable" and tuned.agree
+
+
+@pytest.mark.parametrize("gain, delay", [(0.96, 0), (1.5, 0), (30.0, 0), (1.0, 20), (1.0, 23)])
+def test_settled_turn_is_a_fixed_point_for_every_gain_and_delay(cfg2, gain, delay):
+    """Unperturbed (e_y0 = 0) runs from the settled turn stay on it whatever the gain or delay: the steering is
+    scaled about the settled steering. Bound 1e-7 m over 240 s (the chord ripple is ~1e-8 m)."""
+    from analysis.margins import _run, _arc_state, _turn_cfg, modified_run_path, settled_turn
+
+    tr = settled_turn(cfg2, 1 / 15.5)
+    c = _turn_cfg(cfg2)
+    e_y, _, _ = _run(c, modified_run_path(c, 240.0, tr.kappa), _arc_state(c, tr.x, tr.kappa), 12000, gain, delay,
+                     tr.delta_rad)
+    assert e_y.size == 12000
+    assert np.max(np.abs(e_y - tr.x[0])) < 1e-7
+
+
+def test_upper_gain_limit_left_open_where_the_verdict_is_not_monotone(cfg2):
+    """Near k ~ 40 on the curve the rate limit acts on most steps and the stable/unstable verdict flips with the
+    gain: the cross-check must not report a number there (it bisected 39.45 and 39.34 for the two turns)."""
+    lin = linearize(cfg2, kappa=1 / 15.5)
+    cc = crosscheck(cfg2, lin)
+    assert cc.gain_interval_sim[1] is None and cc.gain_notes[1].startswith("not determined")
+    assert cc.gain_notes[0] == ""
