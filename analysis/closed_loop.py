@@ -41,8 +41,8 @@ from derivations.export import lambdify_matrix, to_casadi
 
 from .params import Config, ConfigError
 
-__all__ = ["ClosedLoop", "SympyLoop", "absolute_from_error", "error_from_absolute", "lambdified_jacobian", "project",
-           "sympy_loop"]
+__all__ = ["ClosedLoop", "SympyLoop", "absolute_from_error", "arc_pose", "error_from_absolute", "lambdified_jacobian",
+           "project", "sympy_loop"]
 
 
 @dataclass(frozen=True)
@@ -234,6 +234,21 @@ def project(px: float, py: float, kappa: float) -> tuple:
     yr = cy + r * math.sin(phi)
     thr = phi + math.copysign(0.5 * math.pi, kappa)
     return xr, yr, math.atan2(math.sin(thr), math.cos(thr))
+
+
+def arc_pose(kappa: float, s: float) -> tuple[float, float, float]:
+    """Pose ``(x (m), y (m), theta (rad))`` at arc length ``s`` of the reference of :func:`project`.
+
+    Examples
+    --------
+    >>> arc_pose(0.0, 2.0)
+    (2.0, 0.0, 0.0)
+    >>> [round(v, 12) for v in arc_pose(0.5, math.pi)]  # a quarter of the circle of radius 2 about (0, 2)
+    [2.0, 2.0, 1.570796326795]
+    """
+    if kappa == 0.0:
+        return float(s), 0.0, 0.0
+    return math.sin(kappa * s) / kappa, (1.0 - math.cos(kappa * s)) / kappa, kappa * s
 
 
 def absolute_from_error(x: np.ndarray, L: np.ndarray, ref: tuple[float, float, float],

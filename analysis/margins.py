@@ -235,10 +235,9 @@ def modified_run_path(cfg: Config, horizon_s: float, kappa: float = 0.0) -> Refe
 def _arc_state(cfg: Config, x: np.ndarray, kappa: float) -> np.ndarray:
     """Simulator state ``[x0, y0, theta_0..N]`` for error state ``x`` with the last axle's reference at arc length
     :data:`ARC_START_M` of an arc of curvature ``kappa`` that starts at the origin along +x."""
-    from .closed_loop import absolute_from_error
+    from .closed_loop import absolute_from_error, arc_pose
 
-    s = ARC_START_M
-    ref = (math.sin(kappa * s) / kappa, (1.0 - math.cos(kappa * s)) / kappa, kappa * s)
+    ref = arc_pose(kappa, ARC_START_M)
     L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
     return absolute_from_error(np.asarray(x, dtype=float), L, ref, cfg.run.reverse)[0]
 

@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import cholesky, solve_continuous_lyapunov
 
-from .closed_loop import ClosedLoop, absolute_from_error, error_from_absolute
+from .closed_loop import ClosedLoop, absolute_from_error, arc_pose, error_from_absolute
 from .params import Config, ConfigError
 from .paths import Segment, from_profile
 from .simulate import simulate_batch
@@ -222,9 +222,7 @@ class _Runner:
         self.cfg, self.model, self.kappa, self.x_eq = cfg, model, float(kappa), x_eq
         self.path = from_profile("roa", [Segment(PATH_LENGTH_M, kappa, kappa)], PATH_DS_M)
         self.L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
-        s0 = START_S_M
-        self.ref = ((s0, 0.0, 0.0) if kappa == 0 else
-                    (math.sin(kappa * s0) / kappa, (1.0 - math.cos(kappa * s0)) / kappa, kappa * s0))
+        self.ref = arc_pose(kappa, START_S_M)
         self.psi_jk = math.radians(cfg.limits.psi_jackknife_deg)
         self.progress = progress
         self.runs = 0
