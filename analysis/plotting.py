@@ -27,7 +27,7 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def check_figure_name(name: str, option: str = "--plot") -> None:
     """Reject a figure file name whose extension matplotlib would not write as named."""
-    from .params import ConfigError
+    from analysis.errors import ConfigError
 
     if not str(name).lower().endswith(FIGURE_SUFFIXES):
         raise ConfigError(f"{option} {name}: the file name must end in {', '.join(FIGURE_SUFFIXES)}")
@@ -102,7 +102,7 @@ def plot_run(res, out_png: str | None = None):
 def plot_steering_comparison(runs: dict, out_png: str | None = None, window_s: tuple = (40.0, 60.0)):
     """Steering of several runs of one path (e.g. the two reference rules), full run and a zoom.
 
-    ``runs`` maps a label to a :class:`analysis.simulate.SimResult`. Top: applied steering over the
+    ``runs`` maps a label to a :class:`analysis.sim.simulate.SimResult`. Top: applied steering over the
     whole run; bottom: commanded (thin) and applied (thick) steering in ``window_s`` (s).
     """
     plt = _plt()

@@ -22,9 +22,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from analysis.params import load_config  # noqa: E402
-from analysis.paths import builtin_path  # noqa: E402
-from analysis.simulate import default_initial_state, make_setup, simulate, simulate_batch  # noqa: E402
+from analysis.config.params import load_config  # noqa: E402
+from analysis.config.paths import builtin_path  # noqa: E402
+from analysis.sim.simulate import default_initial_state, make_setup, simulate, simulate_batch  # noqa: E402
 
 
 def _best_of(fn, repeat: int) -> tuple[float, float]:

@@ -18,7 +18,7 @@ error: ``e_y*`` is nonzero and points *outward* (``sigma e_y* < 0``).
 The path radius is then ``R = 1/|kappa| = R_N + sigma e_y*(R_N)``; this is strictly increasing in
 ``R_N`` (see :attr:`SteadyTurn.dpath_dRN`), so for every curvature there is exactly one steady turn,
 but it is the root of a transcendental equation (``tan`` of ``1/sqrt``) and is solved numerically
-in :mod:`analysis.linearize`. Whether it is *unsaturated* (``|delta*| <= delta_max``,
+in :mod:`analysis.linear.linearize`. Whether it is *unsaturated* (``|delta*| <= delta_max``,
 ``|psi_i*| <= psi_i,max``) is a separate check.
 
 Examples

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.controllers.curv import pack_curv
-from analysis.controllers.dse import pack_dse
-from analysis.params import load_config
-from analysis.paths import builtin_path
-from analysis.simulate import simulate, simulate_batch
+from analysis.model.controllers.curv import pack_curv
+from analysis.model.controllers.dse import pack_dse
+from analysis.config.params import load_config
+from analysis.config.paths import builtin_path
+from analysis.sim.simulate import simulate, simulate_batch
 
 CURVED = ("s-curve", "circular", "figure-eight")
 DOC = Path(__file__).with_name("baselines.md")

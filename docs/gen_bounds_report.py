@@ -5,10 +5,10 @@ Run: ``.venv/bin/python docs/gen_bounds_report.py``  (about 10 s).
 
 from __future__ import annotations
 
-from analysis.bounds import DEFAULT_WINDOW_S, trajectory_bounds
-from analysis.params import load_config
-from analysis.paths import BUILTIN_PATHS, builtin_path
-from analysis.simulate import default_initial_state, make_setup, simulate
+from analysis.bounds.trajectory import DEFAULT_WINDOW_S, trajectory_bounds
+from analysis.config.params import load_config
+from analysis.config.paths import BUILTIN_PATHS, builtin_path
+from analysis.sim.simulate import default_initial_state, make_setup, simulate
 
 
 def run(cfg, path_name, shift_m=0.0):

@@ -1,6 +1,6 @@
 """Generate the configuration reference and the CLI reference blocks of docs/user_guide.md.
 
-The configuration reference comes from :func:`analysis.params.config_reference` (the dataclass
+The configuration reference comes from :func:`analysis.config.params.config_reference` (the dataclass
 metadata: unit, allowed range, meaning); the CLI reference from the argparse parser of
 :mod:`analysis.cli` (every registered subcommand and option). ``tests/test_docs.py`` regenerates
 both and compares, so the guide cannot drift from the code.
@@ -28,7 +28,7 @@ def _cell(s: str) -> str:
 
 def config_block() -> str:
     """Markdown table of every configuration key, grouped by TOML section."""
-    from analysis.params import config_reference
+    from analysis.config.params import config_reference
 
     out, section = [], None
     for row in config_reference():

@@ -12,7 +12,7 @@ It prints three Markdown tables:
     with the default 12 m clothoids and with 8 m ones;
 (c) a curvature step (clothoid length 0.05 m, i.e. no transition), the failure mode a new user meets.
 
-The clothoid lengths are the module constants of :mod:`analysis.paths` (monkeypatched here, restored on
+The clothoid lengths are the module constants of :mod:`analysis.config.paths` (monkeypatched here, restored on
 exit); nothing else of the default configuration changes. Runtime: well under a minute once numba's
 cache is warm.
 """
@@ -29,10 +29,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import analysis.paths as P  # noqa: E402
-from analysis.params import load_config  # noqa: E402
-from analysis.paths import builtin_path  # noqa: E402
-from analysis.simulate import simulate  # noqa: E402
+import analysis.config.paths as P  # noqa: E402
+from analysis.config.params import load_config  # noqa: E402
+from analysis.config.paths import builtin_path  # noqa: E402
+from analysis.sim.simulate import simulate  # noqa: E402
 
 CURVED = ("s-curve", "circular", "figure-eight")
 CLOTHOIDS_M = (6.0, 8.0, 10.0, 12.0, 15.0, 20.0)

@@ -17,9 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.params import load_config  # noqa: E402
-from analysis.paths import BUILTIN_PATHS, builtin_path  # noqa: E402
-from analysis.simulate import simulate  # noqa: E402
+from analysis.config.params import load_config  # noqa: E402
+from analysis.config.paths import BUILTIN_PATHS, builtin_path  # noqa: E402
+from analysis.sim.simulate import simulate  # noqa: E402
 
 
 def main() -> int:

@@ -30,8 +30,8 @@ Move the sliders: the BS-RVH gains (Eqs. 15-17) and the tractor speed v0 update
 3. the margins with the loop broken at the steering input,
 4. a simulated response on the straight path from a small lateral offset.
 
-The linear analysis is `analysis.tune.straight_linearization` / `linear_margins` (central differences
-of the compiled kinematics and law); the simulation is `analysis.simulate.simulate`. Grids are kept
+The linear analysis is `analysis.studies.tune.straight_linearization` / `linear_margins` (central differences
+of the compiled kinematics and law); the simulation is `analysis.sim.simulate.simulate`. Grids are kept
 small so that the notebook runs headless in CI in a few seconds."""),
     ("code", """import math
 
@@ -40,10 +40,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import display
 
-from analysis.params import load_config
-from analysis.paths import builtin_path
-from analysis.simulate import default_initial_state, make_setup, simulate
-from analysis.tune import linear_margins, straight_eigenvalues
+from analysis.config.params import load_config
+from analysis.config.paths import builtin_path
+from analysis.sim.simulate import default_initial_state, make_setup, simulate
+from analysis.studies.tune import linear_margins, straight_eigenvalues
 
 BASE = load_config()  # paper Table 1, Section 3.3 gains, N = 2
 PATH = builtin_path("straight", BASE.run.path_ds_m)
@@ -166,14 +166,14 @@ else:
 ROA = [
     ("md", """# Region of attraction of BS-RVH (N = 2, paper gains)
 
-`analysis.roa.estimate_roa`: a quadratic Lyapunov inner estimate {V <= c} (V from the
+`analysis.roa.estimate.estimate_roa`: a quadratic Lyapunov inner estimate {V <= c} (V from the
 linearisation, c from a CasADi/IPOPT multi-start NLP on the saturated loop, verified by sampling),
 held against batched simulations from sampled initial states. Small settings here (a few seconds);
 `bsrvh roa` uses more. See docs/roa.md."""),
     ("code", """import matplotlib.pyplot as plt
 
-from analysis.params import load_config
-from analysis.roa import estimate_roa
+from analysis.config.params import load_config
+from analysis.roa.estimate import estimate_roa
 
 cfg = load_config()
 res = estimate_roa(cfg, "straight", grid=9, samples=40, starts=4, verify_samples=2000, progress=False)

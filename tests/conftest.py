@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from analysis.params import load_config
+from analysis.config.params import load_config
 
 
 @pytest.fixture(scope="session")

@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 from analysis.cli import main
-from analysis.controllers import CONTROLLERS, controller_spec
-from analysis.controllers.curv import articulation_gains
-from analysis.controllers.lookahead import lookahead_length, path_point_ahead, schedule_lambda
-from analysis.params import ConfigError, load_config
-from analysis.paths import builtin_path
-from analysis.reproduce import fig7_numbers, reproduce_table2
-from analysis.simulate import simulate
+from analysis.model.controllers import CONTROLLERS, controller_spec
+from analysis.model.controllers.curv import articulation_gains
+from analysis.model.controllers.lookahead import lookahead_length, path_point_ahead, schedule_lambda
+from analysis.config.params import load_config
+from analysis.errors import ConfigError
+from analysis.config.paths import builtin_path
+from analysis.studies.reproduce import fig7_numbers, reproduce_table2
+from analysis.sim.simulate import simulate
 
 CURVED = ("s-curve", "circular", "figure-eight")
 JSON_KEYS = {"controller", "path", "trailers", "status", "rmse_y_m", "psi_max_deg", "completion_pct", "jackknife",
@@ -139,7 +140,7 @@ def test_fig7_numbers_and_figures(cfg, tmp_path):
         lo, hi = f7["v_range_m_s"][i]
         assert lo == pytest.approx(-0.4, abs=1e-9) and -0.400 < hi < -0.39
         assert 0.0 < f7["accel_peak_m_s2"][i] < 5e-3
-    from analysis.figures import write_reproduction_figures
+    from analysis.studies.figures import write_reproduction_figures
 
     names = write_reproduction_figures(rep, str(tmp_path))
     assert [n.rsplit("/", 1)[-1] for n in names] == ["fig6_trajectories_figure-eight_N2.png",

@@ -7,9 +7,9 @@ import pytest
 import sympy as sp
 from hypothesis import given, strategies as st
 
-from analysis.bounds import trajectory_bounds
-from analysis.paths import builtin_path
-from analysis.simulate import default_initial_state, make_setup, simulate
+from analysis.bounds.trajectory import trajectory_bounds
+from analysis.config.paths import builtin_path
+from analysis.sim.simulate import default_initial_state, make_setup, simulate
 from derivations.bounds import hitch_error_identities, lyapunov_bound, saturation_residual_identities
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from analysis.casadi_check import closed_form_equilibrium, cvodes_run, euler_run, validate
-from analysis.closed_loop import ClosedLoop, lambdified_jacobian
-from analysis.params import load_config
+from analysis.roa.casadi_check import closed_form_equilibrium, cvodes_run, euler_run, validate
+from analysis.model.closed_loop import ClosedLoop, lambdified_jacobian
+from analysis.config.params import load_config
 from derivations.export import to_casadi
 
 KAPPA = 1.0 / 15.5
@@ -77,9 +77,9 @@ def test_rootfinder_matches_issue4_closed_form(N, kappa):
     """CasADi's Newton rootfinder on the saturated loop = derivations/equilibria.py's steady turn (1e-10)."""
     import numpy as np
 
-    from analysis.closed_loop import ClosedLoop
-    from analysis.linearize import find_equilibrium
-    from analysis.params import load_config
+    from analysis.model.closed_loop import ClosedLoop
+    from analysis.linear.linearize import find_equilibrium
+    from analysis.config.params import load_config
 
     cfg = load_config(trailers=N)
     eq = find_equilibrium(cfg, kappa)
@@ -92,7 +92,7 @@ def test_saturation_free_loop_has_no_saturation_left(N):
     """f_free drops every stage's sat, inner ones included (they sit inside the outer stages' z)."""
     import sympy as sp
 
-    from analysis.closed_loop import sympy_loop
+    from analysis.model.closed_loop import sympy_loop
 
     sl = sympy_loop(N)
     assert not sl.f_free.has(sp.Min, sp.Max)

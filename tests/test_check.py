@@ -7,11 +7,11 @@ from importlib import resources
 
 import pytest
 
-from analysis.check import closed_loop_verdict
+from analysis.studies.check import closed_loop_verdict
 from analysis.cli import main
-from analysis.params import load_config
+from analysis.config.params import load_config
 
-CARRIED_OVER_N3 = str(resources.files("analysis.data").joinpath("carried_over_n3.toml"))
+CARRIED_OVER_N3 = str(resources.files("analysis.config.data").joinpath("carried_over_n3.toml"))
 
 
 def test_default_configuration_passes(capsys):

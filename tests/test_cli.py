@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from analysis.cli import main
-from analysis.paths import BUILTIN_PATHS
+from analysis.config.paths import BUILTIN_PATHS
 
 SIMULATE_KEYS = {"status": str, "rmse_y_m": float, "psi_max_deg": list, "completion_pct": float,
                  "duration_s": float, "steps": int, "saturation_residual_max": list}

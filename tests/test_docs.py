@@ -41,7 +41,7 @@ def test_config_reference_matches_dataclasses(guide):
 
 
 def test_every_config_key_documented_with_unit_and_range(guide):
-    from analysis.params import config_reference
+    from analysis.config.params import config_reference
 
     block = _block(guide, "config-reference")
     for row in config_reference():

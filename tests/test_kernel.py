@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from analysis.agreement import law_agreement, random_law_inputs, step_agreement
-from analysis.kernel import wrap
+from analysis.model.agreement import law_agreement, random_law_inputs, step_agreement
+from analysis.model.kernel import wrap
 
 TOL = 1e-12  # absolute for |value| <= 1, relative above (see AgreementReport)
 
@@ -31,7 +31,7 @@ def test_random_inputs_exercise_saturation():
     """The sample covers saturated and unsaturated Eq. (17) stages, so agreement means both branches."""
     N = 2
     inp = random_law_inputs(N, 1000, 7)
-    from analysis.agreement import compiled_law
+    from analysis.model.agreement import compiled_law
 
     f = compiled_law(N)
     n_sat = 0
@@ -93,7 +93,7 @@ def test_fast_wrap_matches_atan2_definition():
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
-from analysis.kernel import nearest_in_window, nearest_in_window_bruteforce  # noqa: E402
+from analysis.model.kernel import nearest_in_window, nearest_in_window_bruteforce  # noqa: E402
 
 
 @settings(max_examples=300, deadline=None)

@@ -9,16 +9,17 @@ import numpy as np
 import pytest
 
 from analysis.cli import main
-from analysis.controllers.bsrvh import bsrvh_law as numba_law
-from analysis.controllers.bsrvh import pack_bsrvh
-from analysis.gainmap import gain_map
-from analysis.kernel import chain_geometry
-from analysis.linearize import find_equilibrium, linearize
-from analysis.margins import crosscheck, growth_rate, margins, simulate_modified
-from analysis.params import ConfigError, load_config
-from analysis.paths import C_RADIUS_M, Segment, from_profile
-from analysis.simulate import simulate
-from analysis.stability import assess
+from analysis.model.controllers.bsrvh import bsrvh_law as numba_law
+from analysis.model.controllers.bsrvh import pack_bsrvh
+from analysis.linear.gainmap import gain_map
+from analysis.model.kernel import chain_geometry
+from analysis.linear.linearize import find_equilibrium, linearize
+from analysis.linear.margins import crosscheck, growth_rate, margins, simulate_modified
+from analysis.config.params import load_config
+from analysis.errors import ConfigError
+from analysis.config.paths import C_RADIUS_M, Segment, from_profile
+from analysis.sim.simulate import simulate
+from analysis.linear.stability import assess
 
 KAPPA_C = 1.0 / C_RADIUS_M
 
@@ -51,7 +52,7 @@ def _numba_error_rates(cfg, x, kappa):
 @pytest.mark.parametrize("kappa", [0.0, KAPPA_C, -KAPPA_C])
 def test_jacobian_matches_finite_differences_of_the_compiled_loop(cfg2, kappa):
     lin = linearize(cfg2, kappa)
-    from analysis.linearize import _compiled, param_vector
+    from analysis.linear.linearize import _compiled, param_vector
 
     comp = _compiled(2)
     p = [float(v) for v in param_vector(cfg2, kappa)]
@@ -102,7 +103,7 @@ def test_equilibrium_matches_long_circle_simulation(cfg2, kappa):
 
 
 def test_equilibrium_agrees_with_independent_closed_form(cfg2):
-    cc = pytest.importorskip("analysis.casadi_check")
+    cc = pytest.importorskip("analysis.roa.casadi_check")
     other = cc.closed_form_equilibrium(cfg2, KAPPA_C)
     assert np.allclose(find_equilibrium(cfg2, KAPPA_C).x, other, atol=1e-10)
 
@@ -165,7 +166,7 @@ def test_margins_crosscheck_on_the_curve(cfg2, kappa):
 def test_settled_turn_is_the_simulator_fixed_point(cfg2):
     """The settled state no longer moves (residual of e_y over the last 20 s < 1e-7 m, measured 6.5e-9) and
     differs from the continuous-time equilibrium by the O(dt) Euler shift (0.2 mm in e_y)."""
-    from analysis.margins import settled_turn
+    from analysis.linear.margins import settled_turn
 
     tr = settled_turn(cfg2, 1 / 15.5)
     assert tr.residual_m < 1e-7
@@ -196,7 +197,7 @@ def test_cli_bad_input(argv, capsys):
 def test_carried_over_n3_gains_are_unstable():
     from importlib import resources
 
-    cfg = load_config(resources.files("analysis.data") / "carried_over_n3.toml", 3)
+    cfg = load_config(resources.files("analysis.config.data") / "carried_over_n3.toml", 3)
     for kappa in (0.0, KAPPA_C, -KAPPA_C):
         v = assess(linearize(cfg, kappa))
         assert v.verdict == "unstable" and v.agree
@@ -208,7 +209,7 @@ def test_carried_over_n3_gains_are_unstable():
 def test_settled_turn_is_a_fixed_point_for_every_gain_and_delay(cfg2, gain, delay):
     """Unperturbed (e_y0 = 0) runs from the settled turn stay on it whatever the gain or delay: the steering is
     scaled about the settled steering. Bound 1e-7 m over 240 s (the chord ripple is ~1e-8 m)."""
-    from analysis.margins import _run, _arc_state, _turn_cfg, modified_run_path, settled_turn
+    from analysis.linear.margins import _run, _arc_state, _turn_cfg, modified_run_path, settled_turn
 
     tr = settled_turn(cfg2, 1 / 15.5)
     c = _turn_cfg(cfg2)

@@ -1,7 +1,7 @@
 """Parameters: the embedded defaults are the paper's, every bad input is rejected in one line.
 
 The expected numbers below are typed from the paper (Table 1, Section 3.3, Section 4.4) on purpose:
-they are the independent check of ``analysis/data/paper_n2.toml`` and ``paper_n3.toml``.
+they are the independent check of ``analysis/config/data/paper_n2.toml`` and ``paper_n3.toml``.
 """
 
 from __future__ import annotations
@@ -14,7 +14,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from analysis.params import Config, ConfigError, config_reference, load_config
+from analysis.config.params import Config, config_reference, load_config
+
+from analysis.errors import ConfigError
 
 # --- helpers ----------------------------------------------------------------------------------
 

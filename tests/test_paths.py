@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
-import analysis.paths as P
+import analysis.config.paths as P
 from analysis.cli import main
-from analysis.params import ConfigError, load_config
-from analysis.paths import BUILTIN_PATHS, builtin_path, load_csv_path, path_from_waypoints, resolve_path
-from analysis.simulate import make_setup, simulate
+from analysis.config.params import load_config
+from analysis.errors import ConfigError
+from analysis.config.paths import BUILTIN_PATHS, builtin_path, load_csv_path, path_from_waypoints, resolve_path
+from analysis.sim.simulate import make_setup, simulate
 
 CFG = load_config()
 DS = CFG.run.path_ds_m  # 0.01 m

@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.kernel import nearest_in_window_bruteforce, reference_point
-from analysis.paths import builtin_path
-from analysis.simulate import simulate
+from analysis.model.kernel import nearest_in_window_bruteforce, reference_point
+from analysis.config.paths import builtin_path
+from analysis.sim.simulate import simulate
 
 R = 15.5
 DS = 0.01
@@ -129,8 +129,8 @@ def test_chatter_sustains_the_lightly_damped_pair(cfg2):
     with the interpolated pose, 0.0013 1/s with the nearest sample. Bounds: interpolated within 25 %
     of the Euler-DT rate; nearest sample below a third of it.
     """
-    from analysis.linearize import linearize
-    from analysis.metrics import oscillation_decay_rate
+    from analysis.linear.linearize import linearize
+    from analysis.sim.metrics import oscillation_decay_rate
 
     lin = linearize(cfg2, kappa=1 / 15.5)
     ev = lin.eigenvalues_dt

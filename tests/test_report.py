@@ -11,8 +11,8 @@ import json
 import pytest
 
 from analysis.cli import main
-from analysis.report import Report, Section, jsonable, optional_module, unavailable
-from analysis.report_render import to_html, to_markdown, write_report
+from analysis.report.build import Report, Section, jsonable, optional_module, unavailable
+from analysis.report.render import to_html, to_markdown, write_report
 
 
 def test_unwritable_out_is_exit_2(capsys, tmp_path):

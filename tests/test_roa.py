@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from analysis.closed_loop import ClosedLoop
-from analysis.params import load_config
-from analysis.roa import CONVERGED, _Runner, estimate_roa, lyapunov_estimate, vdot_violations
+from analysis.model.closed_loop import ClosedLoop
+from analysis.config.params import load_config
+from analysis.roa.estimate import CONVERGED, _Runner, estimate_roa, lyapunov_estimate, vdot_violations
 
 
 @pytest.fixture(scope="module")

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from analysis.paper import TABLE2
-from analysis.params import ConfigError
-from analysis.paths import builtin_path
-from analysis.simulate import default_initial_state, make_setup, simulate, simulate_batch
+from analysis.studies.paper import TABLE2
+from analysis.errors import ConfigError
+from analysis.config.paths import builtin_path
+from analysis.sim.simulate import default_initial_state, make_setup, simulate, simulate_batch
 
 # Issue #2 tolerances: RMSE_y within +-30 % of Table 2, |psi_i|max within +-2 deg.
 RMSE_REL_TOL = 0.30

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from analysis.cli import main
-from analysis.paper import TABLE3
-from analysis.params import ConfigError, load_config
-from analysis.paths import BUILTIN_PATHS
-from analysis.sweep import dask_client, evaluate_gains, gain_grid, sweep
-from analysis.tune import linear_margins, straight_eigenvalues, straight_linearization, tune
+from analysis.studies.paper import TABLE3
+from analysis.config.params import load_config
+from analysis.errors import ConfigError
+from analysis.config.paths import BUILTIN_PATHS
+from analysis.studies.sweep import dask_client, evaluate_gains, gain_grid, sweep
+from analysis.studies.tune import linear_margins, straight_eigenvalues, straight_linearization, tune
 
 #: A small box around the feasible region found for N = 3 (docs/three_trailers.md), to keep tests short.
 SMALL_BOX = {"K_ct": (0.1, 1.0), "K_soft": (0.05, 0.5), "K_head": (0.1, 0.4), "K_psi1": (1.0, 4.0),
@@ -48,7 +49,7 @@ def test_filter_rejects_carried_over_n3_gains():
     """K_psi = [2, 1, 1] at N = 3: an unstable pair on the straight path (and it jackknifes there)."""
     from importlib import resources
 
-    carried = load_config(str(resources.files("analysis.data").joinpath("carried_over_n3.toml")))
+    carried = load_config(str(resources.files("analysis.config.data").joinpath("carried_over_n3.toml")))
     lam = straight_eigenvalues(carried)
     assert lam.real.max() > 0.2
     m = linear_margins(carried)
@@ -96,7 +97,7 @@ NEAR_TUNED = [0.182, 0.0847, 0.3, 2.16, 0.715, 0.275]
 
 
 def test_sweep_on_local_dask_cluster_matches_in_process(cfg3):
-    from analysis.sweep import gains_to_overrides
+    from analysis.studies.sweep import gains_to_overrides
 
     base = cfg3.with_overrides(gains_to_overrides(NEAR_TUNED))
     grid = gain_grid(base, K_head=[0.2, 0.3], K_psi3=[0.275, 1.0])
@@ -137,7 +138,7 @@ def test_tune_bad_input_exit_2(extra, needle):
 
 
 def test_tune_unreachable_dask_exit_2(monkeypatch):
-    import analysis.sweep as sw
+    import analysis.studies.sweep as sw
 
     monkeypatch.setattr(sw, "CONNECT_TIMEOUT_S", 1.0)
     code, out, err = _cli("tune", "--trailers", "3", "--budget", "1", "--dask", "tcp://127.0.0.1:9",
@@ -171,7 +172,7 @@ def test_reproduce_has_table3_rows(tmp_path):
 
 def test_linear_filter_is_issue4_linearisation_and_agrees_with_finite_differences(cfg2):
     """The tuner's filter uses the sympy linearisation; a central-difference Jacobian agrees (1e-5 1/s)."""
-    from analysis.tune import closed_loop_eigenvalues, straight_eigenvalues
+    from analysis.studies.tune import closed_loop_eigenvalues, straight_eigenvalues
 
     a = np.sort_complex(closed_loop_eigenvalues(cfg2))
     b = np.sort_complex(straight_eigenvalues(cfg2))

@@ -1,0 +1,53 @@
+"""``bsrvh report [--config FILE] [--out DIR] [--serial] [--no-progress]``: the stability report.
+
+Writes ``DIR/report.html`` (self-contained), ``DIR/report.md`` with ``DIR/figures/*.png`` and
+``DIR/report.json``; prints the wall time. Exit codes: 0 written; 2 bad input (unreadable or invalid
+``--config``, unwritable ``--out``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+DEFAULT_OUT = "report"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("report", help="write the stability report (HTML, Markdown, JSON) for N = 2 and N = 3")
+    p.add_argument("--config", metavar="FILE.toml",
+                   help="TOML file overriding the embedded default of its N (2 or 3; other N: that config only)")
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT}/)")
+    p.add_argument("--serial", action="store_true", help="no worker process for the N = 3 region of attraction")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+    import os
+
+    from analysis.report.build import build_report, check_out_dir, resolve_configs
+    from analysis.report.render import write_report
+
+    t0 = time.perf_counter()
+    cfgs = resolve_configs(args.config)
+    check_out_dir(args.out)
+    rep = build_report(cfgs, args.out, progress=not args.no_progress, parallel=not args.serial)
+    paths = write_report(rep, args.out)
+    wall = round(time.perf_counter() - t0, 2)
+    # the JSON gets the final wall time, measured after the HTML and Markdown were written
+    with open(paths[2], encoding="utf-8") as fh:
+        data = json.load(fh)
+    data["meta"]["wall_time_s"] = wall
+    with open(paths[2], "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=1, allow_nan=False)
+        fh.write("\n")
+    live = [s.key for s in rep.sections if s.available]
+    missing = [s.key for s in rep.sections if not s.available]
+    for p in paths:
+        print(p)
+    print(f"sections: {len(live)} available" + (f", not available in this build: {', '.join(missing)}" if missing else ""))
+    print(f"wall time: {wall:.1f} s ({os.cpu_count()} CPUs)")
+    sys.stdout.flush()
+    return 0

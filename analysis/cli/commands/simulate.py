@@ -1,0 +1,44 @@
+"""``bsrvh simulate --path NAME|FILE.csv [--trailers N] [--controller NAME] [--config FILE] [--json] [--plot OUT.png]``."""
+
+from __future__ import annotations
+
+from analysis.cli.common import add_config_args, emit_json, load_cfg
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate one run and print its metrics")
+    p.add_argument("--path", required=True, metavar="NAME|FILE.csv",
+                   help="straight, s-curve, circular, figure-eight, or a CSV of x,y waypoints")
+    add_config_args(p)
+    p.add_argument("--controller", default="bsrvh", help="controller name (default: bsrvh)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="write trajectories, hitch angles and steering")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from analysis.config.paths import resolve_path
+    from analysis.sim.simulate import simulate
+
+    if args.plot:
+        from analysis.plotting import check_figure_name
+
+        check_figure_name(args.plot)  # before the run, not after
+    cfg = load_cfg(args)
+    path = resolve_path(args.path, cfg.run.path_ds_m)
+    res = simulate(cfg, path, args.controller)
+    if args.plot:
+        res.plot(args.plot)
+    if args.json:
+        emit_json(res.to_dict())
+    else:
+        m = res.metrics
+        print(f"{res.setup.controller} on {path.name}, N = {cfg.N}: {m.status}")
+        print(f"  RMSE_y            {m.rmse_y_m:.5f} m")
+        print("  |psi_i|max        " + ", ".join(f"{v:.2f}" for v in m.psi_max_deg) + " deg")
+        print(f"  completion        {m.completion_pct:.2f} %")
+        print(f"  duration          {m.duration_s:.2f} s ({m.steps} steps)")
+        print("  max |d_i,sat|     " + ", ".join(f"{v:.3g}" for v in m.saturation_residual_max) + " rad/s")
+        if args.plot:
+            print(f"  figure            {args.plot}")
+    return 0

@@ -1,0 +1,99 @@
+"""``bsrvh tune [--trailers N] [--config FILE] [--budget N] [--seed S] [--out gains.toml] [--json] [--dask ADDRESS]``.
+
+Searches BS-RVH gains (:func:`analysis.studies.tune.tune`) on a local Dask cluster (2 workers) by default,
+on an existing cluster with ``--dask tcp://host:8786``, or in this process with ``--dask off``.
+"""
+
+from __future__ import annotations
+
+import os
+
+from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.errors import ConfigError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("tune", help="search BS-RVH gains: linear filter, then simulation on every path")
+    add_config_args(p)
+    p.add_argument("--budget", type=int, default=200, metavar="N",
+                   help="gain sets to simulate, each on every built-in path (default 200)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--sigma", type=float, default=0.02, metavar="1/S",
+                   help="linear filter: required decay rate, max Re lambda <= -sigma (default 0.02 1/s)")
+    p.add_argument("--out", metavar="FILE.toml", help="write the chosen gains as a configuration for --config")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--dask", metavar="ADDRESS", default="local",
+                   help="'local' (default: a 2-worker local cluster), a scheduler address, or 'off'")
+    p.add_argument("--workers", type=int, default=2, metavar="W", help="workers of the local cluster (default 2)")
+    p.add_argument("--plot", metavar="FILE.png", help="write the search history and eigenvalues")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _check_out(path: str) -> None:
+    """Refuse an --out we could not write, before spending the budget."""
+    if not path.lower().endswith(".toml"):
+        raise ConfigError(f"--out {path}: the file name must end in .toml")
+    if os.path.isdir(path):
+        raise ConfigError(f"--out {path}: is a directory")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise ConfigError(f"--out {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise ConfigError(f"--out {path}: not writable")
+
+
+def _text(res) -> str:
+    from analysis.studies.sweep import gain_names
+
+    names = gain_names(res.cfg.N)
+    lines = [f"BS-RVH gain search, N = {res.cfg.N}, v0 = {res.cfg.run.v0_m_s} m/s: seed {res.settings['seed']}, "
+             f"budget {res.settings['budget']}, {res.filter_stats['passed']}/{res.filter_stats['drawn']} draws passed "
+             f"the linear filter (sigma = {res.settings['sigma']} 1/s), wall time {res.wall_time_s:.1f} s"]
+    for title, g, met, mar in (("start", res.baseline_gains, res.baseline_metrics, res.baseline_margins),
+                               ("tuned", res.gains, res.metrics, res.margins)):
+        lines.append("")
+        lines.append(f"{title}: " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, g)))
+        lam = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in mar["eigenvalues"])
+        gm = mar["gain_margin_interval"]
+        lines.append(f"  straight-path eigenvalues [1/s]: {lam}")
+        lines.append(f"  decay rate {mar['decay_rate']:.4f} 1/s, min damping {mar['min_damping']:.3f}, "
+                     f"steering loop-gain range {gm}")
+        for p, m in met.items():
+            psi = ", ".join(f"{x:.2f}" for x in m["psi_max_deg"])
+            lines.append(f"  {p:<13}{m['status']:<10} RMSE_y {m['rmse_y_m']:.4f} m  |psi|max [{psi}] deg  "
+                         f"C {m['completion_pct']:.2f} %")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from analysis.plotting import check_figure_name
+    from analysis.studies.tune import tune_on_cluster
+
+    if args.budget is None or args.budget < 1:
+        raise ConfigError(f"--budget {args.budget}: must be a positive integer (gain sets to simulate)")
+    if args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: must be at least 1")
+    if args.out:
+        _check_out(args.out)
+    if args.plot:
+        check_figure_name(args.plot)
+    cfg = load_cfg(args)
+    res = tune_on_cluster(cfg, address=args.dask, n_workers=args.workers, budget=args.budget, seed=args.seed,
+                          sigma=args.sigma, progress=not args.no_progress)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as fh:
+            fh.write(res.to_toml())
+    if args.plot:
+        res.plot(args.plot)
+    if args.json:
+        d = res.to_dict()
+        d["out"] = args.out
+        emit_json(d)
+    else:
+        print(_text(res))
+        print("")
+        print(f"configuration written to {args.out}" if args.out else "configuration (use --out FILE.toml to save):")
+        if not args.out:
+            print(res.to_toml())
+    return 0

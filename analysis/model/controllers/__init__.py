@@ -1,0 +1,81 @@
+"""Controllers behind one interface.
+
+Every controller is a numba function with the common signature of :func:`control` and a
+``pack(cfg) -> cparams`` function. A controller is registered by a code in :data:`CONTROLLERS`
+and a branch in :func:`control`; see docs/user_guide.md ("Adding a controller").
+
+Common signature (units: m, rad, m/s)::
+
+    control(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse,
+            sin_psi_max, tan_delta_max, errs, stage) -> delta_cmd
+
+``j`` is the reference-point index of the last trailer and ``(xr, yr, thr)`` its reference pose
+(the sample ``j`` itself, or the interpolated foot point with ``run.interpolate_reference``; see
+:func:`analysis.model.kernel.reference_point`); the tracking errors of Eqs. (13)-(14) are taken against
+that pose. ``px, py, pth, ps, pk`` are the path arrays (x, y, theta, s, kappa). ``errs`` (3) and
+``stage`` (5, N+1) receive diagnostics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from analysis.errors import ConfigError
+from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh
+from analysis.model.controllers.curv import curv_law, pack_curv
+from analysis.model.controllers.dse import dse_law, pack_dse
+
+__all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec"]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A registered controller: its name, dispatch code and parameter packer."""
+
+    name: str
+    code: int
+    pack: Callable[..., np.ndarray]
+    description: str
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "bsrvh": ControllerSpec("bsrvh", 0, pack_bsrvh, "BS-RVH, Eqs. (13)-(18)"),
+    "dse": ControllerSpec("dse", 1, pack_dse, "DSE, direct single-trailer extension of reverse pure pursuit"),
+    "curv": ControllerSpec("curv", 2, pack_curv, "CURV, curvature-based two-stage control after Zhao et al."),
+}
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """Look up a controller by name (case-insensitive; ``bs-rvh`` is accepted for ``bsrvh``)."""
+    key = name.lower().replace("-", "")
+    if key not in CONTROLLERS:
+        raise ConfigError(f"--controller {name!r}: unknown controller; choose one of {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[key]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, j: int,
+            xr: float, yr: float, thr: float, px: np.ndarray, py: np.ndarray, pth: np.ndarray, ps: np.ndarray,
+            pk: np.ndarray, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float,
+            errs: np.ndarray, stage: np.ndarray) -> float:
+    """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28).
+
+    Inlined (``inline="always"``, numba IR level) into the simulation loops, as are ``_sample``
+    and :func:`bsrvh_law`: a call between separately compiled numba functions marshals every
+    array argument and updates its reference count, which cost ~70 % of a BS-RVH step in the
+    parallel batch (540 -> 170 ns per state-step, benchmarks/bench.py; docs/performance.md).
+    """
+    if code == 0:
+        return bsrvh_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max,
+                         tan_delta_max, errs, stage)
+    if code == 1:
+        return dse_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,
+                       errs, stage)
+    if code == 2:
+        return curv_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,
+                        errs, stage)
+    return np.nan

@@ -1,0 +1,66 @@
+"""BS-RVH law, Eqs. (13)-(18), compiled with numba (the simulator's fast path).
+
+This restates :func:`derivations.bsrvh.bsrvh_law`; ``tests/test_kernel.py`` shows the two agree to
+1e-12. Parameter vector ``cparams = [K_ct (1/s), K_soft (m/s), K_head (1/s), K_psi1..K_psiN (1/s)]``.
+
+Diagnostics are written in place:
+
+- ``errs = [e_y (m), e_theta (rad), e_h (rad)]``;
+- ``stage[0, i] = theta_{i,d}'`` (rad/s, i = 0..N), ``stage[1, i] = psi_{i,d}`` (rad),
+  ``stage[2, i] = z_i`` (-), ``stage[3, i] = d_{i,sat}`` (rad/s, Eq. 26) and
+  ``stage[4, i] = e_psi_i`` (rad) for i = 1..N.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from analysis.model.kernel import pose_errors, wrap
+
+__all__ = ["bsrvh_law", "pack_bsrvh"]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, xr: float, yr: float,
+              thr: float, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float,
+              errs: np.ndarray, stage: np.ndarray) -> float:
+    """Steering command delta_BS-RVH (rad), Eq. (18), from the state and the reference point."""
+    n = L.shape[0] - 1
+    k_ct = cparams[0]
+    k_soft = cparams[1]
+    k_head = cparams[2]
+    th_n = state[2 + n]
+    beta = wrap(th_n + math.pi) if reverse else wrap(th_n)  # Eq. (14)
+    e_y, e_th = pose_errors(pos[n, 0], pos[n, 1], beta, xr, yr, thr)  # Eqs. (13)-(14)
+    e_h = wrap(e_th - math.atan(k_ct * e_y / (k_soft + abs(v0))))  # Eq. (15)
+    errs[0] = e_y
+    errs[1] = e_th
+    errs[2] = e_h
+    thd = k_head * e_h  # Eq. (16)
+    stage[0, n] = thd
+    for i in range(n, 0, -1):  # Eq. (17), rear to front
+        vp = vel[i - 1]
+        z = L[i] * thd / vp
+        lim = sin_psi_max[i]
+        zb = min(max(z, -lim), lim)
+        psi_d = math.asin(zb)
+        psi_i = state[1 + i] - state[2 + i]
+        e_psi = wrap(psi_d - psi_i)
+        stage[1, i] = psi_d
+        stage[2, i] = z
+        stage[3, i] = vp / L[i] * (z - zb)  # Eq. (26), exactly 0 when unsaturated
+        stage[4, i] = e_psi
+        thd = vp / L[i] * math.sin(psi_i) + cparams[2 + i] * e_psi  # actual theta_i' + K_psi_i e_psi_i
+        stage[0, i - 1] = thd
+    u = L[0] * thd / v0
+    u = min(max(u, -tan_delta_max), tan_delta_max)
+    return math.atan(u)  # Eq. (18)
+
+
+def pack_bsrvh(cfg) -> np.ndarray:
+    """``cparams`` for :func:`bsrvh_law` from a :class:`analysis.config.params.Config`."""
+    g = cfg.bsrvh
+    return np.array([g.K_ct, g.K_soft, g.K_head, *g.K_psi], dtype=np.float64)

@@ -1,0 +1,261 @@
+"""CasADi validation of the closed loop: AD vs sympy Jacobians, CVODES vs Euler, rootfinder vs closed form.
+
+Three checks of :class:`analysis.model.closed_loop.ClosedLoop` (the saturated closed loop in error
+coordinates, built from the sympy law and kinematics; the steering rate limit is *not* modelled):
+
+1. **Jacobians.** At the straight equilibrium and at the equilibrium on a circle, the CasADi AD
+   Jacobian equals the Jacobian obtained by sympy differentiation of the saturation-free loop
+   (the saturations are inactive at both equilibria), to 1e-10.
+2. **Time integration.** CVODES (``casadi.integrator('F', 'cvodes', ...)``, tolerances 1e-12)
+   integrates the continuous-time loop *with* the hitch-command and steering-angle saturations and
+   *without* the rate limit. The reference Euler simulator is re-run with the same model: a small
+   numba loop (:func:`_euler_run`) that calls the simulator's own kernels
+   (:func:`analysis.model.kernel.chain_geometry`, :func:`analysis.model.kernel.euler_step`, the numba
+   :func:`analysis.model.controllers.bsrvh.bsrvh_law`) with an *exact* projection onto the reference
+   circle instead of the discrete nearest-point rule (whose O(ds) quantisation would otherwise
+   floor the difference), and without the rate limit. The difference at a fixed horizon halves
+   with the step: Euler's first order.
+3. **Equilibria.** CasADi's Newton ``rootfinder`` on the vector field against the closed form
+   (:func:`closed_form_equilibrium`).
+
+Examples
+--------
+>>> from analysis.config.params import load_config
+>>> v = validate(load_config(), dts=(0.02, 0.01))
+>>> v.jacobian_max_abs_diff < 1e-10
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from numba import njit
+from scipy.optimize import brentq
+
+from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute, lambdified_jacobian, project
+from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh
+from analysis.model.kernel import chain_geometry, euler_step, scratch
+from analysis.config.params import Config
+from analysis.errors import ConfigError
+
+__all__ = ["ValidationResult", "closed_form_equilibrium", "cvodes_run", "euler_run", "validate"]
+
+#: Default step sizes of the convergence table, s.
+DEFAULT_DTS = (0.04, 0.02, 0.01, 0.005, 0.0025)
+#: Default horizon of the convergence study, s.
+DEFAULT_HORIZON_S = 10.0
+#: Default test curvature, 1/m (the circular path's arc radius, analysis/config/paths.py).
+DEFAULT_KAPPA = 1.0 / 15.5
+
+
+def closed_form_equilibrium(cfg: Config, kappa: float) -> np.ndarray:
+    """Equilibrium of the saturation-free loop at curvature ``kappa`` (1/m), reduced to one scalar.
+
+    At an equilibrium every body turns at one rate ``omega`` and every recursive stage is at rest,
+    so ``e_psi_i = 0``, ``e_theta = 0`` (``e_y' = -u_N sin e_theta = 0``) and Eq. (16) reads
+    ``omega = K_head e_h = -K_head atan(c e_y)`` with ``c = K_ct / (K_soft + |v0|)``. The on-axle
+    geometry gives ``sin psi_i = L_i omega / v_{i-1}``, ``v_i = v_{i-1} cos psi_i`` and
+    ``omega = kappa u_N / (1 - kappa e_y)``. Eliminating ``e_y`` leaves one equation in ``omega``,
+    solved by Brent's method on the bracket where every ``|L_i omega / v_{i-1}| < 1``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(e_y, e_theta, psi_N, ..., psi_1)`` in m and rad.
+    """
+    if kappa == 0.0:
+        return np.zeros(cfg.N + 2)
+    v0 = float(cfg.run.v0_m_s)
+    L = np.array(cfg.vehicle.L_m, dtype=float)
+    g = cfg.bsrvh
+    c = g.K_ct / (g.K_soft + abs(v0))
+
+    def chain(om: float) -> tuple[np.ndarray, float]:
+        v = v0
+        psi = np.empty(L.size)
+        for i, Li in enumerate(L):
+            psi[i] = math.asin(Li * om / v)
+            v *= math.cos(psi[i])
+        return psi, abs(v)
+
+    def residual(om: float) -> float:
+        _, uN = chain(om)
+        e_y = -math.tan(om / g.K_head) / c
+        return om * (1.0 - kappa * e_y) - kappa * uN
+
+    om_max = abs(v0) / float(np.sum(L)) * 0.999  # keeps every asin argument inside (-1, 1)
+    om_max = min(om_max, 0.5 * math.pi * g.K_head * 0.999)
+    lo, hi = (0.0, om_max) if kappa > 0 else (-om_max, 0.0)
+    if residual(lo) * residual(hi) > 0:
+        raise ConfigError(f"kappa = {kappa:g} 1/m: no steady turn of the saturation-free loop")
+    om = brentq(residual, lo, hi, xtol=1e-16, rtol=1e-15, maxiter=200)
+    psi, _ = chain(om)
+    e_y = -math.tan(om / g.K_head) / c
+    return np.array([e_y, 0.0, *psi[::-1]])
+
+
+@njit(cache=True, error_model="numpy")
+def _euler_run(state0, L, v0, cparams, sin_psi_max, tan_dmax, reverse, kappa, dt, nsteps):
+    """Explicit Euler with the simulator's kernels, exact projection, no steering-rate limit."""
+    n = L.shape[0] - 1
+    state = state0.copy()
+    nxt, pos, vel, trig, errs, stage = scratch(state)
+    for _ in range(nsteps):
+        chain_geometry(state, L, v0, pos, vel, trig)
+        xr, yr, thr = project(pos[n, 0], pos[n, 1], kappa)
+        delta = bsrvh_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max, tan_dmax, errs,
+                          stage)
+        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+        state[:] = nxt
+    return state
+
+
+def euler_run(cfg: Config, x0: np.ndarray, kappa: float, dt: float, horizon: float) -> np.ndarray:
+    """Error state after ``horizon`` s of the Euler loop with step ``dt`` s, from error state ``x0``."""
+    nsteps = int(round(horizon / dt))
+    if abs(nsteps * dt - horizon) > 1e-9 * horizon:
+        raise ConfigError(f"dt = {dt:g} s does not divide the horizon {horizon:g} s")
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    s0 = absolute_from_error(x0, L, (0.0, 0.0, 0.0), cfg.run.reverse)[0]
+    lim = cfg.limits
+    sin_psi_max = np.array([0.0, *np.sin(np.radians(lim.psi_cmd_max_deg))])
+    out = _euler_run(s0, L, float(cfg.run.v0_m_s), pack_bsrvh(cfg), sin_psi_max,
+                     math.tan(math.radians(lim.delta_max_deg)), bool(cfg.run.reverse), float(kappa), float(dt),
+                     nsteps)
+    return error_from_absolute(out[None, :], L, kappa, cfg.run.reverse)[0]
+
+
+def cvodes_run(model: ClosedLoop, x0: np.ndarray, kappa: float, horizon: float, tol: float = 1e-12) -> np.ndarray:
+    """Error state after ``horizon`` s of the continuous loop (CVODES, abs/rel tolerance ``tol``)."""
+    F = ca.integrator("F", "cvodes", {"x": model.x, "p": model.kappa, "ode": model.f_expr}, 0.0, float(horizon),
+                      {"abstol": tol, "reltol": tol, "max_num_steps": 200000})
+    return np.array(F(x0=np.asarray(x0, dtype=float), p=kappa)["xf"]).ravel()
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """The three CasADi checks (module docstring).
+
+    Attributes
+    ----------
+    jacobians : list of dict
+        Per equilibrium: ``kappa`` (1/m), ``max_abs_diff`` (AD vs sympy), ``max_abs_entry``.
+    convergence : list of dict
+        Rows ``dt`` (s), ``diff`` (max-norm of the final error-state difference, m/rad), ``ratio``
+        to the previous row and ``order`` = log2(ratio).
+    equilibria : list of dict
+        Per curvature: ``rootfinder`` and ``closed_form`` states and their ``max_abs_diff``.
+    x0, kappa, horizon_s : the convergence study's initial error state, curvature and horizon.
+    """
+
+    jacobians: list
+    convergence: list
+    equilibria: list
+    x0: list
+    kappa: float
+    horizon_s: float
+
+    @property
+    def jacobian_max_abs_diff(self) -> float:
+        return max(j["max_abs_diff"] for j in self.jacobians)
+
+    @property
+    def observed_order(self) -> float:
+        """Order from the two finest steps."""
+        return float(self.convergence[-1]["order"])
+
+    @property
+    def equilibrium_max_abs_diff(self) -> float:
+        return max(e["max_abs_diff"] for e in self.equilibria)
+
+    def to_dict(self) -> dict:
+        return dict(jacobian_max_abs_diff=self.jacobian_max_abs_diff, jacobians=self.jacobians,
+                    convergence=dict(x0=self.x0, kappa_inv_m=self.kappa, horizon_s=self.horizon_s,
+                                     model="saturated (hitch command, steering angle), no steering-rate limit",
+                                     rows=self.convergence, observed_order=self.observed_order),
+                    equilibrium_max_abs_diff=self.equilibrium_max_abs_diff, equilibria=self.equilibria)
+
+    def table(self) -> str:
+        """The convergence table as text."""
+        lines = [f"{'dt [s]':>8} {'|x_Euler - x_CVODES|_inf':>26} {'ratio':>7} {'order':>6}"]
+        for r in self.convergence:
+            ratio = "" if r["ratio"] is None else f"{r['ratio']:.3f}"
+            order = "" if r["order"] is None else f"{r['order']:.3f}"
+            lines.append(f"{r['dt']:>8.4g} {r['diff']:>26.4e} {ratio:>7} {order:>6}")
+        return "\n".join(lines)
+
+    def plot(self, out_png: str | None = None):
+        """Log-log convergence plot (difference vs step) with a slope-1 guide."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import matplotlib.ticker
+
+        dt = np.array([r["dt"] for r in self.convergence])
+        d = np.array([r["diff"] for r in self.convergence])
+        fig, ax = plt.subplots(figsize=(4.2, 3.2), dpi=110)
+        ax.loglog(dt, d, "o-", label="Euler vs CVODES")
+        ax.loglog(dt, d[-1] * dt / dt[-1], "k--", lw=0.8, label="slope 1")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks(dt, [f"{v:g}" for v in dt])
+        ax.set_xlabel("Euler step dt [s]")
+        ax.set_ylabel(f"max-norm difference at t = {self.horizon_s:g} s")
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", lw=0.3)
+        fig.tight_layout()
+        if out_png:
+            from analysis.plotting import savefig
+
+            savefig(fig, out_png)  # checks the extension, always closes
+        return fig
+
+
+def validate(cfg: Config, kappa: float = DEFAULT_KAPPA, dts: tuple = DEFAULT_DTS, horizon: float = DEFAULT_HORIZON_S,
+             x0: np.ndarray | None = None, model: ClosedLoop | None = None) -> ValidationResult:
+    """Run the three checks for the configuration's N (module docstring).
+
+    Parameters
+    ----------
+    kappa : float
+        Test curvature, 1/m; the Jacobian and rootfinder checks use ``0`` and ``kappa``.
+    dts : tuple of float
+        Euler steps (s), each dividing ``horizon``.
+    horizon : float
+        Convergence-study horizon, s.
+    x0 : array, optional
+        Initial error state; default: the equilibrium at ``kappa`` plus 2 mm in ``e_y`` and 0.002 rad
+        in ``e_theta`` (recoverable, and no saturation is reached on the way).
+    """
+    if len(dts) < 2 or any(not (d > 0) for d in dts):
+        raise ConfigError("dts: need at least two positive steps")
+    m = ClosedLoop(cfg) if model is None else model
+    jac = lambdified_jacobian(cfg.N, cfg.run.reverse)
+    pv = m.sym.values(cfg)
+    jacobians, equilibria = [], []
+    for k in (0.0, float(kappa)):
+        xr = m.equilibrium(k)  # Newton from the origin, independent of the closed form
+        xc = closed_form_equilibrium(cfg, k)
+        A_ad = m.jacobian(xr, k)
+        A_sym = jac(*xr, k, *pv)
+        jacobians.append(dict(kappa=k, max_abs_diff=float(np.max(np.abs(A_ad - A_sym))),
+                              max_abs_entry=float(np.max(np.abs(A_sym))),
+                              saturation_ratios=m.ratios(xr).tolist()))
+        equilibria.append(dict(kappa=k, rootfinder=xr.tolist(), closed_form=xc.tolist(),
+                               max_abs_diff=float(np.max(np.abs(xr - xc)))))
+    if x0 is None:
+        x0 = np.asarray(equilibria[1]["rootfinder"]) + np.r_[0.002, 0.002, np.zeros(cfg.N)]
+    x0 = np.asarray(x0, dtype=float)
+    ref = cvodes_run(m, x0, kappa, horizon)
+    rows, prev = [], None
+    for dt in dts:
+        d = float(np.max(np.abs(euler_run(cfg, x0, kappa, dt, horizon) - ref)))
+        ratio = None if prev is None else prev / d
+        rows.append(dict(dt=float(dt), diff=d, ratio=ratio, order=None if ratio is None else math.log2(ratio)))
+        prev = d
+    return ValidationResult(jacobians=jacobians, convergence=rows, equilibria=equilibria, x0=x0.tolist(),
+                            kappa=float(kappa), horizon_s=float(horizon))

@@ -1,0 +1,236 @@
+"""``bsrvh check``: every analytic claim of Section 2.5 as a pass/fail gate for CI.
+
+Checks (each a :class:`Check` with ``name, passed, value, limit, evidence``):
+
+- ``symbolic.*`` — Eq. (20) for every stage, Eqs. (21)-(22), Eq. (26) for every stage, derived for
+  the configured N and verified with ``sympy.simplify(expr) == 0``; Eq. (23) from the reduced model.
+- ``hurwitz.*`` — the full-chain linearisation at the configured gains is Hurwitz on the straight
+  path and at each curved path's maximum curvature, both turn directions (three-valued verdict:
+  stable passes; unstable and undetermined fail, with the eigenvalues as evidence).
+- ``bounds.<path>.stage<i>`` — on the nominal BS-RVH run of every built-in path, Eq. (20) holds on
+  the trajectory, the windowed bound holds, and Eq. (22)'s limsup form holds over the final window.
+- ``saturation.<path>`` — the desired hitch-angle saturation is inactive (Eq. 26 residual zero), as
+  Section 4.3 states for the nominal runs.
+- ``completion.<path>`` — the nominal run completes without jackknifing.
+
+Examples
+--------
+>>> from analysis.config.params import load_config
+>>> c = Check("demo", True, 0.5, 1.0, {"note": "x"})
+>>> c.to_dict()["passed"]
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from analysis.config.params import Config
+
+__all__ = ["Check", "CheckReport", "run_checks"]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One gate: ``passed`` iff ``value`` meets ``limit`` (the comparison is named in ``evidence``)."""
+
+    name: str
+    passed: bool
+    value: object
+    limit: object
+    evidence: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return dict(name=self.name, passed=bool(self.passed), value=_jsonable(self.value),
+                    limit=_jsonable(self.limit), evidence=_jsonable(self.evidence))
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    return x
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """All checks of one configuration."""
+
+    trailers: int
+    checks: list
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    @property
+    def failing(self) -> list:
+        return [c.name for c in self.checks if not c.passed]
+
+    def to_dict(self) -> dict:
+        return dict(passed=self.passed, checks=[c.to_dict() for c in self.checks])
+
+    def to_text(self) -> str:
+        lines = [f"bsrvh check, N = {self.trailers}: {'PASSED' if self.passed else 'FAILED'} "
+                 f"({sum(c.passed for c in self.checks)}/{len(self.checks)} checks)"]
+        for c in self.checks:
+            lines.append(f"  [{'ok' if c.passed else 'FAIL'}] {c.name}: value {_short(c.value)}, limit {_short(c.limit)}")
+        if not self.passed:
+            lines.append("failing: " + ", ".join(self.failing))
+        return "\n".join(lines)
+
+
+def _short(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    return str(v)
+
+
+def _symbolic_checks(N: int) -> list:
+    import sympy as sp
+
+    from derivations.bounds import hitch_error_identities, lyapunov_bound, saturation_residual_identities
+
+    out = []
+    for i, e in enumerate(hitch_error_identities(N), start=1):
+        r = sp.simplify(e)
+        out.append(Check(f"symbolic.eq20.stage{i}", r == 0, str(r), "0", {"method": "sympy.simplify(lhs - rhs)"}))
+    lb = lyapunov_bound()
+    r21 = sp.simplify(lb.V_dot - (-lb.K * lb.e ** 2 + lb.e * lb.w))
+    r22 = sp.simplify(lb.ultimate_bound - lb.w_bar / lb.K)
+    out.append(Check("symbolic.eq21", r21 == 0, str(r21), "0", {"V": str(lb.V), "V_dot": str(lb.V_dot)}))
+    out.append(Check("symbolic.eq22", r22 == 0, str(lb.ultimate_bound), "w_bar/K", {}))
+    res26 = saturation_residual_identities(N)
+    ok26 = all(e == 0 for e in res26)
+    out.append(Check("symbolic.eq26", ok26, [str(e) for e in res26], "all 0", {"stages": N}))
+    out += _eq23_checks()
+    return out
+
+
+def _eq23_checks() -> list:
+    """Eq. (23) from the reduced terminal-trailer model, if the linearisation module provides it."""
+    try:
+        from derivations.error_dynamics import reduced_terminal_model
+    except ImportError:  # pragma: no cover - present once issue #4 lands
+        return []
+    import sympy as sp
+
+    red = reduced_terminal_model(2)
+    r = sp.simplify(sp.expand(red.charpoly - red.eq23))
+    return [Check("symbolic.eq23", r == 0, str(red.charpoly), str(red.eq23), {"model": "reduced terminal trailer"})]
+
+
+@dataclass(frozen=True)
+class LinearVerdict:
+    """Three-valued Hurwitz verdict of the closed-loop linearisation at one equilibrium."""
+
+    verdict: str  # "stable" | "unstable" | "undetermined"
+    max_real_part: float
+    tolerance: float
+    eigenvalues: list
+    equilibrium: list
+
+
+#: |max Re lambda| below this (1/s) is too close to the imaginary axis to call.
+HURWITZ_TOL = 1e-9
+
+
+def closed_loop_verdict(cfg: Config, kappa: float) -> LinearVerdict:
+    """Eigenvalues of the unsaturated closed loop's Jacobian at the equilibrium for ``kappa`` (1/m).
+
+    The Jacobian is CasADi's AD of the loop built from the sympy derivation
+    (:class:`analysis.model.closed_loop.ClosedLoop`, agreed with sympy to 1e-10 by ``bsrvh validate``);
+    the equilibrium comes from the closed form checked against CasADi's rootfinder.
+    """
+    from analysis.roa.casadi_check import closed_form_equilibrium
+
+    model = _model(cfg)
+    x_eq = closed_form_equilibrium(cfg, kappa) if kappa else np.zeros(cfg.N + 2)
+    ev = np.linalg.eigvals(model.jacobian(x_eq, kappa))
+    m = float(np.max(ev.real))
+    verdict = "stable" if m < -HURWITZ_TOL else "unstable" if m > HURWITZ_TOL else "undetermined"
+    return LinearVerdict(verdict, m, HURWITZ_TOL, sorted(ev, key=lambda z: (z.real, z.imag)), x_eq.tolist())
+
+
+_MODELS: dict = {}
+
+
+def _model(cfg: Config):
+    from analysis.model.closed_loop import ClosedLoop
+
+    key = cfg.to_toml()
+    if key not in _MODELS:
+        _MODELS[key] = ClosedLoop(cfg)
+    return _MODELS[key]
+
+
+def _hurwitz_checks(cfg: Config) -> list:
+    """Full-chain verdicts from issue #4's sympy linearisation, cross-checked with the CasADi AD loop."""
+    from analysis.linear.linearize import linearize
+    from analysis.config.paths import BUILTIN_PATHS, builtin_path
+    from analysis.linear.stability import assess
+
+    curvatures = [("straight", 0.0)]
+    for name in BUILTIN_PATHS:
+        k = float(np.max(np.abs(builtin_path(name, cfg.run.path_ds_m).kappa)))
+        if k > 0:
+            curvatures += [(f"{name}.kappa_max_left", k), (f"{name}.kappa_max_right", -k)]
+    out = []
+    for label, kappa in curvatures:
+        v = assess(linearize(cfg, kappa), cfg=cfg)
+        ad = closed_loop_verdict(cfg, kappa)  # independent: CasADi AD of the saturated loop
+        ok = v.verdict == "stable" and v.agree and ad.verdict == v.verdict
+        out.append(Check(f"hurwitz.{label}", ok, v.max_real_part, f"< -{v.tolerance:g}",
+                         {"kappa_inv_m": kappa, "verdict": v.verdict, "eigenvalues": v.eigenvalues,
+                          "routh_first_column": v.routh_first_column, "routh_source": v.routh_source,
+                          "routh_agrees": v.agree, "spectral_radius_dt": v.spectral_radius_dt,
+                          "casadi_max_real_part": ad.max_real_part}))
+    return out
+
+
+def _trajectory_checks(cfg: Config) -> list:
+    from analysis.bounds.trajectory import trajectory_bounds
+    from analysis.config.paths import BUILTIN_PATHS, builtin_path
+    from analysis.sim.simulate import simulate
+
+    out = []
+    for name in BUILTIN_PATHS:
+        res = simulate(cfg, builtin_path(name, cfg.run.path_ds_m))
+        m = res.metrics
+        out.append(Check(f"completion.{name}", m.status == "completed", m.completion_pct, f">= {cfg.run.c_succ_pct}",
+                         {"status": m.status, "psi_max_deg": list(m.psi_max_deg), "rmse_y_m": m.rmse_y_m}))
+        sat = max(m.saturation_residual_max)
+        out.append(Check(f"saturation.{name}", sat == 0.0, sat, 0.0,
+                         {"saturation_residual_max_rad_s": list(m.saturation_residual_max)}))
+        rep = trajectory_bounds(res)
+        for s in rep.stages:
+            ok = s.bound_holds and s.tightness_ratio_final <= 1.0
+            out.append(Check(f"bounds.{name}.stage{s.i}", ok, s.tightness_ratio_final, "<= 1 (limsup form)", s.to_dict()))
+    return out
+
+
+def run_checks(cfg: Config, progress=None) -> CheckReport:
+    """Run every check for ``cfg``; ``progress(label)`` is called after each group."""
+    checks = []
+    for label, fn in (("symbolic identities", lambda: _symbolic_checks(cfg.N)),
+                      ("Hurwitz conditions", lambda: _hurwitz_checks(cfg)),
+                      ("bounds on nominal runs", lambda: _trajectory_checks(cfg))):
+        checks += fn()
+        if progress is not None:
+            progress(label)
+    return CheckReport(trailers=cfg.N, checks=checks)
