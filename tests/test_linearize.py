@@ -14,7 +14,8 @@ from analysis.model.controllers.bsrvh import pack_bsrvh
 from analysis.linear.gainmap import gain_map
 from analysis.model.kernel import chain_geometry
 from analysis.linear.linearize import find_equilibrium, linearize
-from analysis.linear.margins import crosscheck, growth_rate, margins, simulate_modified
+from analysis.linear.crosscheck import crosscheck, growth_rate, simulate_modified
+from analysis.linear.margins import margins
 from analysis.config.params import load_config
 from analysis.errors import ConfigError
 from analysis.config.paths import C_RADIUS_M, Segment, from_profile
@@ -166,7 +167,7 @@ def test_margins_crosscheck_on_the_curve(cfg2, kappa):
 def test_settled_turn_is_the_simulator_fixed_point(cfg2):
     """The settled state no longer moves (residual of e_y over the last 20 s < 1e-7 m, measured 6.5e-9) and
     differs from the continuous-time equilibrium by the O(dt) Euler shift (0.2 mm in e_y)."""
-    from analysis.linear.margins import settled_turn
+    from analysis.linear.crosscheck import settled_turn
 
     tr = settled_turn(cfg2, 1 / 15.5)
     assert tr.residual_m < 1e-7
@@ -209,7 +210,7 @@ def test_carried_over_n3_gains_are_unstable():
 def test_settled_turn_is_a_fixed_point_for_every_gain_and_delay(cfg2, gain, delay):
     """Unperturbed (e_y0 = 0) runs from the settled turn stay on it whatever the gain or delay: the steering is
     scaled about the settled steering. Bound 1e-7 m over 240 s (the chord ripple is ~1e-8 m)."""
-    from analysis.linear.margins import _run, _arc_state, _turn_cfg, modified_run_path, settled_turn
+    from analysis.linear.crosscheck import _run, _arc_state, _turn_cfg, modified_run_path, settled_turn
 
     tr = settled_turn(cfg2, 1 / 15.5)
     c = _turn_cfg(cfg2)

@@ -359,7 +359,9 @@ def _margins(ctx: Context) -> Section:
             lin_ = lz.linearize(cfg, kappa=kappa)
             if not mg.margins(lin_).nominal_stable:
                 continue
-            c = mg.crosscheck(cfg, lin_).to_dict()
+            from analysis.linear.crosscheck import crosscheck
+
+            c = crosscheck(cfg, lin_).to_dict()
         except ConfigError as e:  # e.g. no steady turn at this curvature for a user configuration
             skipped.append(f"{label}: {e}")
             continue
@@ -369,7 +371,7 @@ def _margins(ctx: Context) -> Section:
     if rows:
         sec.table(["case", "gain interval (Euler linear)", "gain interval (nonlinear simulation)",
                    "delay limit [steps] (linear)", "delay limit [steps] (simulation)"], rows,
-                  "analysis.linear.margins.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
+                  "analysis.linear.crosscheck.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
                   "by whole steps, bisected until a 10 um offset grows (240 s; on the curves from the simulator's own "
                   "steady turn, interpolated reference pose, differential signals: docs/linearization.md). "
                   "'-' = no limit found or not determined (see gain_notes in report.json: where the verdict is "

@@ -1,0 +1,327 @@
+"""Nonlinear cross-checks of the linear margins: the simulator with a scaled or delayed steering command.
+
+:func:`crosscheck` bisects, in the nonlinear simulation (compiled kinematics and BS-RVH law of the
+simulator, with Eq. (28)), the steering gain factor ``k`` about its equilibrium value and the
+delay of ``n`` steps at which the loop diverges (sign of the fitted growth rate of ``|e_y|`` and
+of the steering), and compares them with the exact linear limits of :mod:`analysis.linear.margins`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from analysis.config.params import Config
+from analysis.config.paths import ReferencePath, Segment, from_profile
+from analysis.errors import ConfigError
+from analysis.linear.linearize import Linearization
+from analysis.linear.margins import Margins, _finite, margins
+from analysis.model.controllers import control as controller_dispatch
+from analysis.model.controllers import controller_spec
+from analysis.model.kernel import chain_geometry, euler_step, nearest_in_window, reference_point, scratch, wrap
+
+__all__ = ["CrossCheck", "SettledTurn", "crosscheck", "growth_rate", "modified_run_path", "settled_turn",
+           "simulate_modified"]
+
+
+
+@njit(cache=True, error_model="numpy")
+def _run_modified(state0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain,
+                  delay, delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta, out_state):
+    """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps.
+
+    The last state reached is written to ``out_state``."""
+    n = L.shape[0] - 1
+    state = state0.copy()
+    nxt, pos, vel, trig, errs, stage = scratch(state)
+    buf = np.full(delay + 1, delta_ref)
+    delta_prev = delta_ref
+    j = 0
+    for k in range(steps):
+        chain_geometry(state, L, v0, pos, vel, trig)
+        j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
+        xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, interp)
+        cmd = controller_dispatch(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
+                                  reverse, sin_psi_max, tan_dmax, errs, stage)
+        buf[k % (delay + 1)] = delta_ref + gain * (cmd - delta_ref)
+        cmd_applied = buf[(k + 1) % (delay + 1)] if delay > 0 else buf[0]
+        d_lim = min(max(cmd_applied, -dmax), dmax)  # Eq. (28)
+        delta = delta_prev + min(max(d_lim - delta_prev, -drate * dt), drate * dt)
+        out_ey[k] = errs[0]
+        out_delta[k] = delta - delta_ref
+        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+        out_state[:] = nxt
+        for i in range(1, n + 1):
+            if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
+                return k + 1
+        state[:] = nxt
+        delta_prev = delta
+    return steps
+
+
+#: Arc length (m) at which the curvature cross-check starts, so that the reference pose lies inside the path.
+ARC_START_M = 0.5
+#: Simulated time (s) for the nominal loop to settle into the simulator's own steady turn (the slow pair
+#: decays at ~0.01 1/s in the Euler simulation: 1500 s leave ~3e-7 of the start error).
+SETTLE_S = 1500.0
+#: Path step (m) and search window (points, 2 m) of the curvature runs: on chords of an arc the reference pose
+#: ripples by the sagitta ds^2 / (8 R) = 8e-7 m at 0.01 m, a floor near the 1e-5 m perturbation; 8e-9 m here.
+TURN_PATH_DS_M, TURN_WINDOW_POINTS = 0.001, 2000
+#: Largest e_y movement (m) over the last 20 s of settling for the turn to count as settled (measured 6.5e-9 m,
+#: the chord ripple; the 10 um perturbation of the cross-check must dominate it).
+SETTLED_TOL_M = 1e-7
+
+
+def _turn_cfg(cfg: Config) -> Config:
+    """Settings of the curvature runs: interpolated reference pose on a finely sampled arc."""
+    return cfg.with_overrides({"run": {"interpolate_reference": True, "path_ds_m": TURN_PATH_DS_M,
+                                       "window_points": TURN_WINDOW_POINTS}})
+
+
+def modified_run_path(cfg: Config, horizon_s: float, kappa: float = 0.0) -> ReferencePath:
+    """The path of :func:`simulate_modified`: a line (``kappa = 0``) or an arc long enough for ``horizon_s``."""
+    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0 + ARC_START_M
+    name = "straight-long" if kappa == 0.0 else "arc-long"
+    return from_profile(name, [Segment(length, kappa, kappa)], cfg.run.path_ds_m)
+
+
+def _arc_state(cfg: Config, x: np.ndarray, kappa: float) -> np.ndarray:
+    """Simulator state ``[x0, y0, theta_0..N]`` for error state ``x`` with the last axle's reference at arc length
+    :data:`ARC_START_M` of an arc of curvature ``kappa`` that starts at the origin along +x."""
+    from analysis.model.closed_loop import absolute_from_error, arc_pose
+
+    ref = arc_pose(kappa, ARC_START_M)
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    return absolute_from_error(np.asarray(x, dtype=float), L, ref, cfg.run.reverse)[0]
+
+
+def _run(cfg: Config, path: ReferencePath, state0: np.ndarray, steps: int, gain: float, delay: int,
+         delta_ref: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_run_modified`` with the setup of ``cfg`` and ``path``: ``(e_y, delta - delta_ref, last state)``."""
+    from analysis.sim.simulate import make_setup
+
+    setup = make_setup(cfg, path, "bsrvh")
+    out, out_d, last = np.zeros(steps), np.zeros(steps), np.empty_like(state0)
+    k = _run_modified(state0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt, setup.reverse,
+                      setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
+                      steps, float(gain), int(delay), float(delta_ref), setup.window, setup.step_max,
+                      setup.interpolate, path.x, path.y, path.theta, path.s, path.kappa, out, out_d, last)
+    return out[:k], out_d[:k], last
+
+
+@dataclass(frozen=True)
+class SettledTurn:
+    """The simulator's own steady turn at ``kappa``: error state (m, rad; ``e_y, e_theta, psi_N..psi_1``),
+    steering (rad) and how far it is from the continuous-time equilibrium of issue #4."""
+
+    kappa: float
+    x: np.ndarray
+    delta_rad: float
+    x_ct: np.ndarray
+    delta_ct_rad: float
+    residual_m: float  # max |e_y - final e_y| over the last 20 s of settling
+
+
+def settled_turn(cfg: Config, kappa: float, settle_s: float = SETTLE_S) -> SettledTurn:
+    """Run the nominal loop (interpolated reference pose) from the CT steady turn until it settles.
+
+    Euler in absolute coordinates moves the steady turn by O(dt) from the continuous-time one
+    (``e_y`` by about 0.2 mm at the paper's point): a perturbation analysis of the simulator must
+    start from, and measure against, the simulator's own fixed point.
+    """
+    from analysis.model.closed_loop import error_from_absolute
+    from analysis.linear.linearize import find_equilibrium
+
+    if not (math.isfinite(settle_s) and settle_s >= 100.0):
+        raise ConfigError(f"settle_s = {settle_s!r}: must be a finite time >= 100 s")
+    cfg = _turn_cfg(cfg)
+    eq = find_equilibrium(cfg, kappa)
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    path = modified_run_path(cfg, settle_s, kappa)
+    x_ct = np.array(eq.x, dtype=float)
+    s0 = _arc_state(cfg, x_ct, kappa)
+    steps = int(round(settle_s / cfg.run.dt_s))
+    tail = int(round(20.0 / cfg.run.dt_s))
+    e_y, d, last = _run(cfg, path, s0, steps, 1.0, 0, float(eq.delta_rad))
+    if e_y.size < steps:
+        raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop does not settle into a steady turn")
+    x_last = error_from_absolute(last[None, :], L, kappa, cfg.run.reverse)[0]
+    residual = float(np.max(np.abs(e_y[-tail:] - e_y[-1])))
+    if residual > SETTLED_TOL_M:
+        raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop still moves by {residual:.3g} m after "
+                          f"{settle_s:g} s (needs <= {SETTLED_TOL_M:g} m); no steady turn to perturb")
+    return SettledTurn(kappa=float(kappa), x=x_last, delta_rad=float(eq.delta_rad + d[-1]), x_ct=x_ct,
+                       delta_ct_rad=float(eq.delta_rad), residual_m=residual)
+
+
+def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float = 240.0,
+                      e_y0_m: float = 1e-5, path: ReferencePath | None = None,
+                      turn: SettledTurn | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Nonlinear run with a scaled and/or delayed steering command, about a steady state.
+
+    Returns ``(e_y - e_y*, delta - delta*)``: lateral error (m) and applied steering angle (rad) per
+    step, relative to the steady state (zero on the straight path). The series is cut at a jackknife.
+
+    ``turn = None``: straight path; the chain starts straight and parallel to it, offset ``e_y0_m``
+    to the left. The default is 10 micrometres because the loop gain is huge (about 10 deg of
+    steering per mm of ``e_y`` at the paper's gains): a millimetre already drives Eq. (28)'s rate
+    limit and the cascade's ``asin`` saturation, and the run then leaves the (millimetre-sized) basin.
+
+    ``turn`` (:func:`settled_turn`): on an arc of curvature ``turn.kappa``, from the simulator's own
+    steady turn with ``e_y`` shifted by ``e_y0_m``, the steering scaled about ``turn.delta_rad``
+    (so the steady turn stays a fixed point for every gain and delay); returned as the difference
+    to the same run started exactly at the steady turn. The run uses the interpolated
+    reference pose (``run.interpolate_reference``): with the nearest-sample rule the chatter keeps the
+    lightly damped pair going (docs/linearization.md), and no growth rate near zero could be measured.
+    """
+    from analysis.sim.simulate import default_initial_state, make_setup
+
+    kappa = 0.0 if turn is None else turn.kappa
+    if turn is not None:
+        cfg = _turn_cfg(cfg)
+    if path is None:
+        path = modified_run_path(cfg, horizon_s, kappa)
+    elif turn is not None and abs(path.s[1] - path.s[0] - TURN_PATH_DS_M) > 1e-9:
+        raise ConfigError(f"path: the curvature runs need a {TURN_PATH_DS_M:g} m path step "
+                          "(use modified_run_path(_turn_cfg(cfg), ...))")
+    steps = int(round(horizon_s / cfg.run.dt_s))
+    if turn is None:
+        s0 = default_initial_state(make_setup(cfg, path, "bsrvh"))
+        s0[1] += e_y0_m
+        e_y, d, _ = _run(cfg, path, s0, steps, gain, delay_steps, 0.0)
+        return e_y, d
+    x0 = turn.x.copy()
+    x0[0] += e_y0_m
+    e_y, d, _ = _run(cfg, path, _arc_state(cfg, x0, kappa), steps, gain, delay_steps, turn.delta_rad)
+    # the same run without the perturbation: the sampled arc forces a tiny ripple (chords, ~1e-8 m) that the
+    # difference removes, leaving the perturbation's own response
+    e_y_0, d_0, _ = _run(cfg, path, _arc_state(cfg, turn.x, kappa), steps, gain, delay_steps, turn.delta_rad)
+    k = min(e_y.size, e_y_0.size)
+    return e_y[:k] - e_y_0[:k], d[:k] - d_0[:k]
+
+
+def growth_rate(e_y: np.ndarray, dt: float, horizon_s: float) -> float:
+    """Exponential rate (1/s) of the envelope of ``|e_y|`` (or any signal): log-ratio of late to middle peaks.
+
+    A run cut short by a jackknife returns ``+inf``.
+    """
+    n = int(round(horizon_s / dt))
+    if e_y.size < n:
+        return float("inf")
+    w = max(1, int(round(20.0 / dt)))  # 20 s windows (several periods of the slow mode)
+    a = np.max(np.abs(e_y[n // 2 - w:n // 2]))
+    b = np.max(np.abs(e_y[n - w:n]))
+    if b < 1e-7 * np.max(np.abs(e_y[:w])):  # decayed into round-off: stable, rate not measurable
+        return float("-inf")
+    return float(math.log(max(b, 1e-300) / max(a, 1e-300)) / ((n - n // 2) * dt))
+
+
+@dataclass(frozen=True)
+class CrossCheck:
+    """Simulated stability limits against the linear prediction."""
+
+    gain_interval_sim: tuple
+    gain_notes: tuple  # per side: "" when determined, else why the simulated limit is None
+    gain_interval_linear: tuple
+    gain_interval_linear_dt: tuple
+    delay_steps_sim: int | None
+    delay_steps_linear: int | None
+    delay_margin_linear_s: float | None
+    dt: float
+    horizon_s: float
+    e_y0_m: float
+
+    def to_dict(self) -> dict:
+        return dict(gain_interval_sim=[_finite(x) for x in self.gain_interval_sim], gain_notes=list(self.gain_notes),
+                    gain_interval_linear=[_finite(x) for x in self.gain_interval_linear],
+                    gain_interval_linear_dt=[_finite(x) for x in self.gain_interval_linear_dt],
+                    delay_steps_sim=self.delay_steps_sim, delay_steps_linear=self.delay_steps_linear,
+                    delay_margin_sim_s=None if self.delay_steps_sim is None else self.delay_steps_sim * self.dt,
+                    delay_margin_linear_s=self.delay_margin_linear_s, horizon_s=self.horizon_s, e_y0_m=self.e_y0_m)
+
+
+#: Gains tested (geometric grid from 1 to 1.5x the Euler-linear limit) before a simulated gain limit is bisected.
+GRID_POINTS = 12
+#: Gains between the bisected limit (x1.01) and the far end that must all diverge for the limit to count.
+VERIFY_POINTS = 24
+
+
+def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizon_s: float = 240.0,
+               e_y0_m: float = 1e-5, iters: int = 12) -> CrossCheck:
+    """Bisect the gain factor (both sides of 1) and the delay (whole steps) at which the simulation diverges.
+
+    At a curvature equilibrium (``lin.kappa != 0``) the runs start from the simulator's own steady turn
+    (:func:`settled_turn`) on a finely sampled arc with the interpolated reference pose, and the
+    signals are the differences to the unperturbed run (:func:`simulate_modified`). A run diverges if
+    the fitted growth rate of ``e_y`` or of the steering is not negative.
+    """
+    m = m or margins(lin)
+    kappa = float(lin.kappa)
+    turn = None if kappa == 0.0 else settled_turn(cfg, kappa)
+    path = modified_run_path(cfg if turn is None else _turn_cfg(cfg), horizon_s, kappa)
+
+    def stable(gain=1.0, delay=0):
+        # both signals: a fast (delay-induced) mode shows in the steering long before it shows in e_y
+        return all(growth_rate(s, cfg.run.dt_s, horizon_s) < 0.0
+                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path, turn))
+
+    gains, notes = [], []
+    for k_lin in m.gain_interval_dt:
+        if k_lin is None or not math.isfinite(k_lin):
+            gains.append(None)
+            notes.append("no linear limit")
+            continue
+        far = k_lin * 1.5 if k_lin > 1 else k_lin / 1.5
+        # the verdict along a geometric grid from 1 outwards must switch once (stable -> unstable) for the
+        # bisected limit to mean anything; near a saturated (rate-limited) regime it flips back and forth
+        grid = np.geomspace(1.0, far, GRID_POINTS)
+        verdicts = [stable(float(g)) for g in grid]
+        switches = int(np.sum(np.diff(np.array(verdicts, dtype=int)) != 0))
+        if not verdicts[0]:
+            gains.append(None)
+            notes.append("nominal loop not stable in simulation")
+            continue
+        if switches == 0:
+            gains.append(None)
+            notes.append(f"no limit up to {far:.4g}")
+            continue
+        if switches > 1:
+            gains.append(None)
+            notes.append(f"not determined: the verdict changes {switches} times between 1 and {far:.4g} "
+                         "(the rate limit acts there)")
+            continue
+        k_sw = int(np.argmax(~np.array(verdicts)))  # first unstable grid point
+        lo, hi = float(grid[k_sw - 1]), float(grid[k_sw])
+        for _ in range(iters):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        k_sim = math.sqrt(lo * hi)
+        # confirm: stable between 1 and just inside, unstable on a dense grid from just outside to the far end
+        step = 1.01 if far > 1.0 else 1.0 / 1.01  # outwards, away from the nominal gain 1
+        inside = np.geomspace(1.0, k_sim / step, 6)[1:]
+        outside = np.geomspace(k_sim * step, far, VERIFY_POINTS)
+        bad = [g for g in inside if not stable(float(g))] + [g for g in outside if stable(float(g))]
+        if bad:
+            gains.append(None)
+            notes.append(f"not determined: bisected {k_sim:.4g}, but the verdict disagrees at {len(bad)} of "
+                         f"{inside.size + outside.size} check gains (e.g. {float(bad[0]):.4g}; the rate limit "
+                         "acts there)")
+            continue
+        gains.append(k_sim)
+        notes.append("")
+    n_lin = m.delay_steps_dt
+    d_sim = None
+    if n_lin is not None:
+        lo, hi = 0, max(2, 2 * n_lin)
+        if not stable(delay=hi):
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (mid, hi) if stable(delay=mid) else (lo, mid)
+            d_sim = hi
+    return CrossCheck(gain_interval_sim=tuple(gains), gain_notes=tuple(notes), gain_interval_linear=m.gain_interval,
+                      gain_interval_linear_dt=m.gain_interval_dt, delay_steps_sim=d_sim,
+                      delay_steps_linear=n_lin, delay_margin_linear_s=m.delay_margin_s, dt=cfg.run.dt_s,
+                      horizon_s=horizon_s, e_y0_m=e_y0_m)
