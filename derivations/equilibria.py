@@ -37,6 +37,7 @@ from functools import lru_cache
 
 import sympy as sp
 
+from .bsrvh import bsrvh_law
 from .error_dynamics import error_dynamics
 
 __all__ = ["SteadyTurn", "steady_turn"]
@@ -110,8 +111,7 @@ def steady_turn(N: int, sigma: int, reverse: bool = True) -> SteadyTurn:
     """
     if sigma not in (1, -1):
         raise ValueError(f"sigma = {sigma!r}: must be +1 or -1")
-    ed = error_dynamics(N, reverse)
-    law = ed.law
+    law = bsrvh_law(N, reverse)  # its symbols are those of error_dynamics(N) and closed_loop(N)
     L = law.kin.L
     v0 = law.kin.v0
     R_N = sp.Symbol("R_N", positive=True)

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from analysis.roa.casadi_check import closed_form_equilibrium, cvodes_run, euler_run, validate
-from analysis.model.closed_loop import ClosedLoop, lambdified_jacobian
+from analysis.roa.casadi_check import cvodes_run, euler_run, sympy_jacobian, validate
+from analysis.model.closed_loop import ClosedLoop
+from oracles_linear import closed_form_equilibrium
 from analysis.config.params import load_config
 from derivations.export import to_casadi
 
@@ -29,25 +30,26 @@ def test_converter_rejects_unknown_node():
 @pytest.mark.parametrize("kappa", [0.0, KAPPA])
 def test_ad_jacobian_equals_sympy_jacobian(model, kappa):
     cfg = model.cfg
-    x = model.equilibrium(kappa)
-    J = lambdified_jacobian(cfg.N)(*x, kappa, *model.sym.values(cfg))
+    x = np.array(model.equilibrium(kappa).x)
+    J = sympy_jacobian(cfg.N)(*x, kappa, *model.p)
     assert np.max(np.abs(model.jacobian(x, kappa) - J)) < 1e-10
     # also away from the equilibrium, still saturation-free (ratios < 1)
     x2 = x + np.array([1e-4, -1e-4, 1e-3, 2e-3])
     assert np.all(np.abs(model.ratios(x2)) < 1)
-    J2 = lambdified_jacobian(cfg.N)(*x2, kappa, *model.sym.values(cfg))
+    J2 = sympy_jacobian(cfg.N)(*x2, kappa, *model.p)
     assert np.max(np.abs(model.jacobian(x2, kappa) - J2)) < 1e-10
 
 
 def test_rootfinder_matches_closed_form(model):
     for kappa in (0.0, KAPPA, -KAPPA, 0.02):
-        xr = model.equilibrium(kappa)
+        xr = model.newton_equilibrium(kappa)
         assert np.max(np.abs(xr - closed_form_equilibrium(model.cfg, kappa))) < 1e-12
+        assert np.max(np.abs(xr - np.array(model.equilibrium(kappa).x))) < 1e-12
 
 
 def test_euler_vs_cvodes_first_order(model):
     cfg = model.cfg
-    x0 = model.equilibrium(KAPPA) + np.array([0.002, 0.002, 0.0, 0.0])
+    x0 = np.array(model.equilibrium(KAPPA).x) + np.array([0.002, 0.002, 0.0, 0.0])
     ref = cvodes_run(model, x0, KAPPA, 10.0)
     d = [np.max(np.abs(euler_run(cfg, x0, KAPPA, dt, 10.0) - ref)) for dt in (0.01, 0.005, 0.0025)]
     ratios = np.array(d[:-1]) / np.array(d[1:])
@@ -58,7 +60,7 @@ def test_euler_vs_cvodes_first_order(model):
 def test_wrong_model_is_detected(model):
     """A check that can fail: CVODES at a different curvature does not converge to Euler's answer."""
     cfg = model.cfg
-    x0 = model.equilibrium(KAPPA) + np.array([0.002, 0.002, 0.0, 0.0])
+    x0 = np.array(model.equilibrium(KAPPA).x) + np.array([0.002, 0.002, 0.0, 0.0])
     wrong = cvodes_run(model, x0, 1.05 * KAPPA, 10.0)
     d = [np.max(np.abs(euler_run(cfg, x0, KAPPA, dt, 10.0) - wrong)) for dt in (0.005, 0.0025)]
     assert d[0] / d[1] < 1.5  # the difference stalls instead of halving
@@ -73,7 +75,7 @@ def test_validate_result():
 
 
 @pytest.mark.parametrize("N,kappa", [(2, 1 / 15.5), (2, -1 / 15.5), (2, 1 / 25.6), (3, 1 / 15.5)])
-def test_rootfinder_matches_issue4_closed_form(N, kappa):
+def test_rootfinder_matches_steady_turn_closed_form(N, kappa):
     """CasADi's Newton rootfinder on the saturated loop = derivations/equilibria.py's steady turn (1e-10)."""
     import numpy as np
 
@@ -83,7 +85,7 @@ def test_rootfinder_matches_issue4_closed_form(N, kappa):
 
     cfg = load_config(trailers=N)
     eq = find_equilibrium(cfg, kappa)
-    x_root = ClosedLoop(cfg).equilibrium(kappa)
+    x_root = ClosedLoop(cfg).newton_equilibrium(kappa)
     assert np.max(np.abs(np.asarray(eq.x) - x_root)) < 1e-10
 
 
@@ -92,9 +94,9 @@ def test_saturation_free_loop_has_no_saturation_left(N):
     """f_free drops every stage's sat, inner ones included (they sit inside the outer stages' z)."""
     import sympy as sp
 
-    from analysis.model.closed_loop import sympy_loop
+    from derivations.closed_loop import closed_loop
 
-    sl = sympy_loop(N)
+    sl = closed_loop(N)
     assert not sl.f_free.has(sp.Min, sp.Max)
     assert sl.f_sat.has(sp.Min, sp.Max)
 

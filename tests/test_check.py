@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 from importlib import resources
 
+import numpy as np
 import pytest
 
-from analysis.studies.check import closed_loop_verdict
+from analysis.linear.stability import hurwitz_verdict
+from analysis.model.closed_loop import ClosedLoop
 from analysis.cli import main
 from analysis.config.params import load_config
 
@@ -38,10 +40,14 @@ def test_carried_over_n3_gains_fail(capsys):
 
 
 def test_verdicts_three_valued():
-    v2 = closed_loop_verdict(load_config(), 0.0)
-    assert v2.verdict == "stable" and v2.max_real_part == pytest.approx(-0.02607, abs=1e-4)
-    v3 = closed_loop_verdict(load_config(CARRIED_OVER_N3), 0.0)
-    assert v3.verdict == "unstable" and v3.max_real_part == pytest.approx(0.297, abs=2e-3)
+    def verdict(cfg):
+        m = ClosedLoop(cfg)
+        return hurwitz_verdict(np.linalg.eigvals(m.jacobian(np.zeros(m.n_states), 0.0)))
+
+    v2, m2 = verdict(load_config())
+    assert v2 == "stable" and m2 == pytest.approx(-0.02607, abs=1e-4)
+    v3, m3 = verdict(load_config(CARRIED_OVER_N3))
+    assert v3 == "unstable" and m3 == pytest.approx(0.297, abs=2e-3)
 
 
 def test_bad_input_exit_2(capsys, tmp_path):

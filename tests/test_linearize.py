@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from analysis.model.closed_loop import ClosedLoop
+
 from analysis.cli import main
 from analysis.model.controllers.bsrvh import bsrvh_law as numba_law
 from analysis.model.controllers.bsrvh import pack_bsrvh
@@ -53,16 +55,20 @@ def _numba_error_rates(cfg, x, kappa):
 @pytest.mark.parametrize("kappa", [0.0, KAPPA_C, -KAPPA_C])
 def test_jacobian_matches_finite_differences_of_the_compiled_loop(cfg2, kappa):
     lin = linearize(cfg2, kappa)
-    from analysis.linear.linearize import _compiled, param_vector
+    from oracles_linear import error_dynamics_functions, error_dynamics_params
 
-    comp = _compiled(2)
-    p = [float(v) for v in param_vector(cfg2, kappa)]
+    f_ed, A_ed = error_dynamics_functions(2)
+    p = error_dynamics_params(cfg2, kappa)
+    model = ClosedLoop(cfg2)
     rng = np.random.default_rng(42)
     x_eq = np.array(lin.equilibrium.x)
     for _ in range(4):
         x = x_eq + rng.normal(0, [1e-5, 1e-5, 1e-4, 1e-4])
-        J = np.asarray(comp.A(*x, *p), dtype=float)
-        assert np.max(np.abs(np.asarray(comp.f(*x, *p), dtype=float).ravel() - _numba_error_rates(cfg2, x, kappa))) < 1e-9
+        J = model.jacobian(x, kappa, saturated=False)
+        # the model (unsimplified, AD) against the simplified symbolic error dynamics (lambdified)
+        assert np.max(np.abs(J - np.asarray(A_ed(*x, *p), dtype=float))) < 1e-10 * max(1.0, np.max(np.abs(J)))
+        assert np.max(np.abs(np.asarray(f_ed(*x, *p), dtype=float).ravel() - model.f(x, kappa))) < 1e-12
+        assert np.max(np.abs(model.f(x, kappa) - _numba_error_rates(cfg2, x, kappa))) < 1e-9
         h = 1e-7
         J_fd = np.column_stack([(_numba_error_rates(cfg2, x + h * e, kappa) - _numba_error_rates(cfg2, x - h * e, kappa))
                                 / (2 * h) for e in np.eye(4)])
@@ -104,8 +110,9 @@ def test_equilibrium_matches_long_circle_simulation(cfg2, kappa):
 
 
 def test_equilibrium_agrees_with_independent_closed_form(cfg2):
-    cc = pytest.importorskip("analysis.roa.casadi_check")
-    other = cc.closed_form_equilibrium(cfg2, KAPPA_C)
+    from oracles_linear import closed_form_equilibrium
+
+    other = closed_form_equilibrium(cfg2, KAPPA_C)
     assert np.allclose(find_equilibrium(cfg2, KAPPA_C).x, other, atol=1e-10)
 
 

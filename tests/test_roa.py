@@ -13,7 +13,7 @@ from analysis.roa.estimate import CONVERGED, _Runner, estimate_roa, lyapunov_est
 @pytest.fixture(scope="module")
 def straight():
     m = ClosedLoop(load_config())
-    x = m.equilibrium(0.0)
+    x = np.array(m.equilibrium(0.0).x)
     return m, x, lyapunov_estimate(m, 0.0, x, starts=12, samples=20000, seed=1)
 
 

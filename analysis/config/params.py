@@ -33,6 +33,7 @@ from analysis.errors import ConfigError
 __all__ = [
     "BSRVHGains",
     "CURVGains",
+    "Actuator",
     "Config",
     "DSEGains",
     "Limits",
@@ -150,8 +151,26 @@ class RunSettings:
                                      "heading interpolated (no steps of kappa ds, no steering chatter)", kind=bool)
 
 
+@dataclass(frozen=True)
+class Actuator:
+    """Steering actuator between the controller's command and the applied steering angle.
+
+    ``steering_lag_s = 0`` is the paper's actuator: Eq. (28) only (angle limit, then rate limit), and
+    the steering angle is not a state of the continuous-time loop. ``steering_lag_s = tau > 0`` adds a
+    first-order lag, ``delta' = sat((delta_lim - delta) / tau, -delta_rate_max, delta_rate_max)``: the
+    steering angle becomes a state. The simulator and the closed-loop model's Euler map both iterate
+    ``delta(k) = delta(k-1) + sat((dt / tau) (delta_lim(k) - delta(k-1)), +-delta_rate_max dt)``, which is
+    Eq. (28) exactly at ``tau = dt``; hence ``tau`` must be 0 or at least ``run.dt_s``
+    (derivations/closed_loop.py).
+    """
+
+    steering_lag_s: float = _p("s", "first-order steering lag tau_delta (0: none, Eq. (28) only; else >= run.dt_s)",
+                               0.0, 10.0)
+
+
 _SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,
-                              "dse": DSEGains, "curv": CURVGains, "run": RunSettings}
+                              "dse": DSEGains, "curv": CURVGains, "run": RunSettings,
+                              "actuator": Actuator}
 
 
 @dataclass(frozen=True)
@@ -165,6 +184,7 @@ class Config:
     dse: DSEGains
     curv: CURVGains
     run: RunSettings
+    actuator: Actuator
 
     @property
     def N(self) -> int:
@@ -279,6 +299,10 @@ def _build(merged: Mapping[str, Any]) -> Config:
     if max(lim.psi_cmd_max_deg) >= lim.psi_jackknife_deg:
         raise ConfigError(f"limits.psi_cmd_max_deg = {list(lim.psi_cmd_max_deg)}: each must be below "
                           f"limits.psi_jackknife_deg = {lim.psi_jackknife_deg:g} deg")
+    act: Actuator = built["actuator"]
+    if 0.0 < act.steering_lag_s < run.dt_s:
+        raise ConfigError(f"actuator.steering_lag_s = {act.steering_lag_s!r}: must be 0 (no lag) or in "
+                          f"[run.dt_s = {run.dt_s:g}, 10] s")
     la: LookAhead = built["lookahead"]
     if la.lambda_min > la.lambda_max:
         raise ConfigError(f"lookahead.lambda_min = {la.lambda_min:g}: must not exceed lookahead.lambda_max = "

@@ -1,6 +1,7 @@
 """Gain-space Hurwitz maps: the stable region over two gains (the others fixed), straight-path equilibrium.
 
-For every grid point the closed-loop Jacobian (lambdified from the sympy derivation) gives the
+For every grid point the closed-loop Jacobian (the one model's AD Jacobian, evaluated for the whole grid
+of parameter vectors in one mapped CasADi call) gives the
 largest real part of the eigenvalues; independently the Routh first column (symbolic in the gains
 for ``N <= 2``, :func:`analysis.linear.stability.straight_routh`; numeric ``np.poly`` for larger ``N``)
 gives the Hurwitz verdict. :attr:`GainMap.agreement` is the fraction of grid points where the two
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.linear.linearize import _compiled, param_vector
+from analysis.model.closed_loop import ClosedLoop
 from analysis.config.params import Config
 from analysis.errors import ConfigError
 from analysis.linear.stability import SYMBOLIC_ROUTH_MAX_N, routh_first_column, straight_routh
@@ -167,26 +168,19 @@ def gain_map(cfg: Config, x_name: str, y_name: str, x_range: tuple, y_range: tup
     xs = np.linspace(*x_range, n)
     ys = np.linspace(*y_range, n)
     X, Y = np.meshgrid(xs, ys)
-    comp = _compiled(cfg.N)
-    zero = [0.0] * (cfg.N + 2)
-    base = [float(v) for v in param_vector(cfg)]
-    ix, iy = 2 + len(cfg.vehicle.L_m) + 1 + names.index(x_name), 2 + len(cfg.vehicle.L_m) + 1 + names.index(y_name)
-    max_real = np.empty_like(X)
-    numeric_routh = []
-    for (r, c), _ in np.ndenumerate(X):
-        p = list(base)
-        p[ix], p[iy] = X[r, c], Y[r, c]
-        A = np.asarray(comp.A(*zero, *p), dtype=float)
-        max_real[r, c] = np.max(np.linalg.eigvals(A).real)
-        if cfg.N > SYMBOLIC_ROUTH_MAX_N:
-            numeric_routh.append(routh_first_column(np.real(np.poly(A))))
+    model = ClosedLoop(cfg)
+    zero = np.zeros(model.n_states)
+    Js = model.jacobian_batch(zero, 0.0, model.parameter_batch(**{x_name: X, y_name: Y}))
+    max_real = np.array([np.max(np.linalg.eigvals(A).real) for A in Js]).reshape(X.shape)
+    numeric_routh = [routh_first_column(np.real(np.poly(A))) for A in Js] if cfg.N > SYMBOLIC_ROUTH_MAX_N else []
     if cfg.N <= SYMBOLIC_ROUTH_MAX_N:
         _, routh = straight_routh(cfg, {x_name: X, y_name: Y})
         src = "symbolic"
     else:
         routh = np.moveaxis(np.array(numeric_routh).reshape(*X.shape, -1), -1, 0)
         src = "numeric"
-    pp = (float(base[ix]), float(base[iy]))
-    A0 = np.asarray(comp.A(*zero, *base), dtype=float)
+    values = dict(zip(model.gain_names, model.gains))
+    pp = (float(values[x_name]), float(values[y_name]))
+    A0 = model.jacobian(zero, 0.0, saturated=False)
     return GainMap(cfg=cfg, x_name=x_name, y_name=y_name, xs=xs, ys=ys, max_real=max_real, routh=routh,
                    routh_source=src, paper_point=pp, paper_max_real=float(np.max(np.linalg.eigvals(A0).real)))

@@ -25,10 +25,13 @@ import sympy as sp
 
 from derivations.error_dynamics import error_dynamics, full_chain_charpoly, hurwitz_conditions
 
-from analysis.linear.linearize import Linearization, param_vector
+from analysis.linear.linearize import Linearization
+from analysis.model.gains import gain_names, gain_vector
 from analysis.config.params import Config
+from analysis.errors import ConfigError
 
-__all__ = ["HURWITZ_TOL", "SYMBOLIC_ROUTH_MAX_N", "StabilityVerdict", "assess", "routh_first_column", "straight_routh"]
+__all__ = ["HURWITZ_TOL", "SYMBOLIC_ROUTH_MAX_N", "StabilityVerdict", "assess", "hurwitz_verdict", "routh_first_column",
+           "straight_routh"]
 
 #: |max Re lambda| (1/s) below which no verdict is given.
 HURWITZ_TOL = 1e-9
@@ -82,6 +85,18 @@ class StabilityVerdict:
                     spectral_radius_dt=self.spectral_radius_dt)
 
 
+def hurwitz_verdict(eigenvalues, tol: float = HURWITZ_TOL) -> tuple[str, float]:
+    """``(verdict, max Re)`` of continuous-time eigenvalues (1/s): the one three-valued Hurwitz rule.
+
+    Examples
+    --------
+    >>> hurwitz_verdict([-1.0, -2e-10 + 1j])
+    ('undetermined', -2e-10)
+    """
+    mr = float(np.max(np.real(np.asarray(eigenvalues))))
+    return ("stable" if mr < -tol else "unstable" if mr > tol else "undetermined"), mr
+
+
 def routh_first_column(coeffs) -> np.ndarray:
     """Numeric Routh first column of a real polynomial (highest power first), in floating point.
 
@@ -128,8 +143,13 @@ def straight_routh(cfg: Config, gains: dict | None = None) -> tuple[np.ndarray, 
     if cfg.N > SYMBOLIC_ROUTH_MAX_N:
         raise ValueError(f"N = {cfg.N}: symbolic Routh conditions are derived for N <= {SYMBOLIC_ROUTH_MAX_N}")
     coef_fn, routh_fn = _straight_routh_fn(cfg.N)
-    p = param_vector(cfg, 0.0, gains)
-    args = (-p[1], *p[2:])  # u0 = -v0, L0..LN, gains
+    names = gain_names(cfg.N)
+    values = dict(zip(names, gain_vector(cfg)))
+    for k, v in (gains or {}).items():
+        if k not in values:
+            raise ConfigError(f"gain {k!r}: unknown; choose one of {', '.join(names)}")
+        values[k] = v
+    args = (-cfg.run.v0_m_s, cfg.vehicle.L0_m, *cfg.vehicle.L_m, *values.values())  # u0 = -v0, L0..LN, gains
     shape = np.broadcast(*[np.asarray(a, dtype=float) for a in args]).shape
     with np.errstate(divide="ignore", invalid="ignore"):
         coeffs = np.array([np.broadcast_to(np.asarray(c, dtype=float), shape) for c in coef_fn(*args)])
@@ -144,8 +164,7 @@ def assess(lin: Linearization, tol: float = HURWITZ_TOL, cfg: Config | None = No
     Routh array of ``np.poly(A)`` is used.
     """
     eig = lin.eigenvalues_ct
-    mr = float(np.max(eig.real))
-    verdict = "stable" if mr < -tol else ("unstable" if mr > tol else "undetermined")
+    verdict, mr = hurwitz_verdict(eig, tol)
     if cfg is not None and lin.kappa == 0.0 and cfg.N <= SYMBOLIC_ROUTH_MAX_N:
         coeffs, routh = straight_routh(cfg)
         coeffs, routh, src = coeffs.ravel(), routh.ravel(), "symbolic"

@@ -16,7 +16,7 @@ coordinates, built from the sympy law and kinematics; the steering rate limit is
    floor the difference), and without the rate limit. The difference at a fixed horizon halves
    with the step: Euler's first order.
 3. **Equilibria.** CasADi's Newton ``rootfinder`` on the vector field against the closed form
-   (:func:`closed_form_equilibrium`).
+   (:meth:`analysis.model.closed_loop.ClosedLoop.equilibrium`).
 
 Examples
 --------
@@ -36,13 +36,13 @@ import numpy as np
 from numba import njit
 from scipy.optimize import brentq
 
-from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute, lambdified_jacobian, project
+from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute, project
 from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh
 from analysis.model.kernel import chain_geometry, euler_step, scratch
 from analysis.config.params import Config
 from analysis.errors import ConfigError
 
-__all__ = ["ValidationResult", "closed_form_equilibrium", "cvodes_run", "euler_run", "validate"]
+__all__ = ["ValidationResult", "sympy_jacobian", "cvodes_run", "euler_run", "validate"]
 
 #: Default step sizes of the convergence table, s.
 DEFAULT_DTS = (0.04, 0.02, 0.01, 0.005, 0.0025)
@@ -52,50 +52,20 @@ DEFAULT_HORIZON_S = 10.0
 DEFAULT_KAPPA = 1.0 / 15.5
 
 
-def closed_form_equilibrium(cfg: Config, kappa: float) -> np.ndarray:
-    """Equilibrium of the saturation-free loop at curvature ``kappa`` (1/m), reduced to one scalar.
+def sympy_jacobian(N: int, reverse: bool = True):
+    """The validator's independent Jacobian: ``(x, kappa, params) -> d f_free / dx`` by *sympy* differentiation.
 
-    At an equilibrium every body turns at one rate ``omega`` and every recursive stage is at rest,
-    so ``e_psi_i = 0``, ``e_theta = 0`` (``e_y' = -u_N sin e_theta = 0``) and Eq. (16) reads
-    ``omega = K_head e_h = -K_head atan(c e_y)`` with ``c = K_ct / (K_soft + |v0|)``. The on-axle
-    geometry gives ``sin psi_i = L_i omega / v_{i-1}``, ``v_i = v_{i-1} cos psi_i`` and
-    ``omega = kappa u_N / (1 - kappa e_y)``. Eliminating ``e_y`` leaves one equation in ``omega``,
-    solved by Brent's method on the bracket where every ``|L_i omega / v_{i-1}| < 1``.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(e_y, e_theta, psi_N, ..., psi_1)`` in m and rad.
+    Lambdified (numpy) from :func:`derivations.closed_loop.closed_loop`; the model's Jacobian is CasADi's AD
+    of the same expressions, so agreement checks the compile step.
     """
-    if kappa == 0.0:
-        return np.zeros(cfg.N + 2)
-    v0 = float(cfg.run.v0_m_s)
-    L = np.array(cfg.vehicle.L_m, dtype=float)
-    g = cfg.bsrvh
-    c = g.K_ct / (g.K_soft + abs(v0))
+    import sympy as sp
 
-    def chain(om: float) -> tuple[np.ndarray, float]:
-        v = v0
-        psi = np.empty(L.size)
-        for i, Li in enumerate(L):
-            psi[i] = math.asin(Li * om / v)
-            v *= math.cos(psi[i])
-        return psi, abs(v)
+    from derivations.closed_loop import closed_loop
+    from derivations.export import lambdify_matrix
 
-    def residual(om: float) -> float:
-        _, uN = chain(om)
-        e_y = -math.tan(om / g.K_head) / c
-        return om * (1.0 - kappa * e_y) - kappa * uN
-
-    om_max = abs(v0) / float(np.sum(L)) * 0.999  # keeps every asin argument inside (-1, 1)
-    om_max = min(om_max, 0.5 * math.pi * g.K_head * 0.999)
-    lo, hi = (0.0, om_max) if kappa > 0 else (-om_max, 0.0)
-    if residual(lo) * residual(hi) > 0:
-        raise ConfigError(f"kappa = {kappa:g} 1/m: no steady turn of the saturation-free loop")
-    om = brentq(residual, lo, hi, xtol=1e-16, rtol=1e-15, maxiter=200)
-    psi, _ = chain(om)
-    e_y = -math.tan(om / g.K_head) / c
-    return np.array([e_y, 0.0, *psi[::-1]])
+    sl = closed_loop(N, reverse)
+    J = sl.f_free.jacobian(sp.Matrix(sl.state))
+    return lambdify_matrix((*sl.state, sl.kappa, *sl.params), J)
 
 
 @njit(cache=True, error_model="numpy")
@@ -234,12 +204,12 @@ def validate(cfg: Config, kappa: float = DEFAULT_KAPPA, dts: tuple = DEFAULT_DTS
     if len(dts) < 2 or any(not (d > 0) for d in dts):
         raise ConfigError("dts: need at least two positive steps")
     m = ClosedLoop(cfg) if model is None else model
-    jac = lambdified_jacobian(cfg.N, cfg.run.reverse)
-    pv = m.sym.values(cfg)
+    jac = sympy_jacobian(cfg.N, cfg.run.reverse)
+    pv = m.p
     jacobians, equilibria = [], []
     for k in (0.0, float(kappa)):
-        xr = m.equilibrium(k)  # Newton from the origin, independent of the closed form
-        xc = closed_form_equilibrium(cfg, k)
+        xr = m.newton_equilibrium(k)  # Newton from the origin, independent of the closed form
+        xc = np.array(m.equilibrium(k).x, dtype=float)
         A_ad = m.jacobian(xr, k)
         A_sym = jac(*xr, k, *pv)
         jacobians.append(dict(kappa=k, max_abs_diff=float(np.max(np.abs(A_ad - A_sym))),

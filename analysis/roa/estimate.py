@@ -400,7 +400,7 @@ def estimate_roa(cfg: Config, equilibrium: str = "straight", kappa: float = DEFA
     t0 = time.perf_counter()
     model = ClosedLoop(cfg)
     k = 0.0 if equilibrium == "straight" else float(kappa)
-    x_eq = model.equilibrium(k)
+    x_eq = np.array(model.equilibrium(k).x, dtype=float)
     lyap = lyapunov_estimate(model, k, x_eq, starts=starts, samples=verify_samples, seed=seed)
     run = _Runner(cfg, model, k, x_eq, progress)
     n = x_eq.size

@@ -135,38 +135,6 @@ def _eq23_checks() -> list:
     return [Check("symbolic.eq23", r == 0, str(red.charpoly), str(red.eq23), {"model": "reduced terminal trailer"})]
 
 
-@dataclass(frozen=True)
-class LinearVerdict:
-    """Three-valued Hurwitz verdict of the closed-loop linearisation at one equilibrium."""
-
-    verdict: str  # "stable" | "unstable" | "undetermined"
-    max_real_part: float
-    tolerance: float
-    eigenvalues: list
-    equilibrium: list
-
-
-#: |max Re lambda| below this (1/s) is too close to the imaginary axis to call.
-HURWITZ_TOL = 1e-9
-
-
-def closed_loop_verdict(cfg: Config, kappa: float) -> LinearVerdict:
-    """Eigenvalues of the unsaturated closed loop's Jacobian at the equilibrium for ``kappa`` (1/m).
-
-    The Jacobian is CasADi's AD of the loop built from the sympy derivation
-    (:class:`analysis.model.closed_loop.ClosedLoop`, agreed with sympy to 1e-10 by ``bsrvh validate``);
-    the equilibrium comes from the closed form checked against CasADi's rootfinder.
-    """
-    from analysis.roa.casadi_check import closed_form_equilibrium
-
-    model = _model(cfg)
-    x_eq = closed_form_equilibrium(cfg, kappa) if kappa else np.zeros(cfg.N + 2)
-    ev = np.linalg.eigvals(model.jacobian(x_eq, kappa))
-    m = float(np.max(ev.real))
-    verdict = "stable" if m < -HURWITZ_TOL else "unstable" if m > HURWITZ_TOL else "undetermined"
-    return LinearVerdict(verdict, m, HURWITZ_TOL, sorted(ev, key=lambda z: (z.real, z.imag)), x_eq.tolist())
-
-
 _MODELS: dict = {}
 
 
@@ -180,10 +148,13 @@ def _model(cfg: Config):
 
 
 def _hurwitz_checks(cfg: Config) -> list:
-    """Full-chain verdicts from issue #4's sympy linearisation, cross-checked with the CasADi AD loop."""
+    """Full-chain Hurwitz verdicts (eigenvalues and Routh) of the model's linearisation at every path curvature.
+
+    Cross-check: the eigenvalues of the *saturated* field's AD Jacobian at the same equilibrium (the
+    saturations are inactive there, so both must give the same verdict)."""
     from analysis.linear.linearize import linearize
     from analysis.config.paths import BUILTIN_PATHS, builtin_path
-    from analysis.linear.stability import assess
+    from analysis.linear.stability import assess, hurwitz_verdict
 
     curvatures = [("straight", 0.0)]
     for name in BUILTIN_PATHS:
@@ -192,14 +163,16 @@ def _hurwitz_checks(cfg: Config) -> list:
             curvatures += [(f"{name}.kappa_max_left", k), (f"{name}.kappa_max_right", -k)]
     out = []
     for label, kappa in curvatures:
-        v = assess(linearize(cfg, kappa), cfg=cfg)
-        ad = closed_loop_verdict(cfg, kappa)  # independent: CasADi AD of the saturated loop
-        ok = v.verdict == "stable" and v.agree and ad.verdict == v.verdict
+        model = _model(cfg)
+        lin = linearize(model, kappa)
+        v = assess(lin, cfg=cfg)
+        ad_verdict, ad_max = hurwitz_verdict(np.linalg.eigvals(model.jacobian(np.array(lin.equilibrium.x), kappa)))
+        ok = v.verdict == "stable" and v.agree and ad_verdict == v.verdict
         out.append(Check(f"hurwitz.{label}", ok, v.max_real_part, f"< -{v.tolerance:g}",
                          {"kappa_inv_m": kappa, "verdict": v.verdict, "eigenvalues": v.eigenvalues,
                           "routh_first_column": v.routh_first_column, "routh_source": v.routh_source,
                           "routh_agrees": v.agree, "spectral_radius_dt": v.spectral_radius_dt,
-                          "casadi_max_real_part": ad.max_real_part}))
+                          "casadi_max_real_part": ad_max}))
     return out
 
 

@@ -1,0 +1,144 @@
+"""The one equilibrium solver: the closed-form steady turn of the unsaturated closed loop.
+
+The steady turn is closed form in the last axle's radius ``R_N`` (:func:`derivations.equilibria.steady_turn`);
+the one transcendental equation left, ``path_radius(R_N) = 1 / |kappa|``, is monotone and solved on a
+bracket by Brent's method. The result is checked to be unsaturated and to be a zero of the model's
+right-hand side (:class:`analysis.model.closed_loop.ClosedLoop`); CasADi's Newton
+(:meth:`~analysis.model.closed_loop.ClosedLoop.newton_equilibrium`) is the test oracle.
+
+Examples
+--------
+>>> from analysis.config.params import load_config
+>>> from analysis.model.closed_loop import ClosedLoop
+>>> eq = ClosedLoop(load_config()).equilibrium(1 / 15.5)
+>>> round(eq.e_y_m, 5), round(math.degrees(eq.delta_rad), 3)
+(-0.02262, -9.451)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+from scipy.optimize import brentq
+
+from analysis.config.params import Config
+from analysis.errors import ConfigError
+from analysis.model.gains import gain_vector
+from derivations.bsrvh import bsrvh_law
+from derivations.equilibria import steady_turn
+
+__all__ = ["Equilibrium", "steady_state", "turn_parameters"]
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A steady turn (or the straight-path equilibrium) of the unsaturated closed loop.
+
+    Attributes
+    ----------
+    kappa : float
+        Path curvature, 1/m (0: straight).
+    x : tuple
+        Error state ``(e_y, e_theta, psi_N..psi_1[, delta])``, m and rad (the model's state order).
+    psi_rad : tuple
+        ``psi_1 .. psi_N``, rad.
+    delta_rad, omega_rad_s, e_y_m, e_theta_rad, e_h_rad, u_N_m_s : float
+        Steering angle, common turn rate, BS-RVH steady offsets, last-axle speed.
+    radii_m : tuple
+        Axle radii ``R_0..R_N`` (m); empty on the straight path.
+    """
+
+    kappa: float
+    x: tuple
+    psi_rad: tuple
+    delta_rad: float
+    omega_rad_s: float
+    e_y_m: float
+    e_theta_rad: float
+    e_h_rad: float
+    u_N_m_s: float
+    radii_m: tuple = ()
+
+    def to_dict(self) -> dict:
+        """JSON-ready; angles in degrees."""
+        return dict(kappa_inv_m=self.kappa, path_radius_m=(1.0 / abs(self.kappa) if self.kappa else None),
+                    psi_deg=[math.degrees(p) for p in self.psi_rad], delta_deg=math.degrees(self.delta_rad),
+                    e_y_m=self.e_y_m, e_theta_deg=math.degrees(self.e_theta_rad), e_h_deg=math.degrees(self.e_h_rad),
+                    omega_rad_s=self.omega_rad_s, u_N_m_s=self.u_N_m_s, radii_m=list(self.radii_m))
+
+
+def turn_parameters(cfg: Config, kappa: float = 0.0) -> list[float]:
+    """Arguments after ``R_N`` of the lambdified steady turn: ``kappa, v0, L0..LN`` and the gains."""
+    return [float(kappa), float(cfg.run.v0_m_s), float(cfg.vehicle.L0_m), *map(float, cfg.vehicle.L_m),
+            *map(float, gain_vector(cfg))]
+
+
+@lru_cache(maxsize=None)
+def _turn_functions(N: int, reverse: bool) -> tuple:
+    law = bsrvh_law(N, reverse)
+    kin = law.kin
+    args_tail = (sp.Symbol("kappa", real=True), kin.v0, *kin.L, *law.gains)
+    turn, path_r = {}, None
+    for sigma in (1, -1):
+        st = steady_turn(N, sigma, reverse)
+        targs = (st.R_N, *args_tail)
+        turn[sigma] = sp.lambdify(targs, [list(st.R), list(st.psi[1:]), st.delta, st.omega, st.u_N, st.e_y, st.e_h],
+                                  modules="numpy")
+        if sigma == 1:
+            path_r = sp.lambdify(targs, sigma * st.path_radius, modules="numpy")  # |R| for sigma = +1
+    return turn, path_r
+
+
+def steady_state(model, kappa: float = 0.0) -> Equilibrium:
+    """The unique steady turn of ``model`` (a ClosedLoop) at curvature ``kappa`` (1/m), checked to be unsaturated.
+
+    Raises
+    ------
+    ConfigError
+        If ``kappa`` is not finite, the configuration is not reverse driving, or the steady turn needs a
+        steering angle beyond ``delta_max`` or a hitch angle beyond ``psi_cmd_max`` (no unsaturated
+        equilibrium).
+    """
+    cfg: Config = model.cfg
+    N = cfg.N
+    if not isinstance(kappa, (int, float)) or not math.isfinite(kappa):
+        raise ConfigError(f"--curvature {kappa!r}: must be a finite number (1/m)")
+    v0 = cfg.run.v0_m_s
+    if not cfg.run.reverse or v0 >= 0:
+        raise ConfigError("run.reverse: the linearisation covers reverse driving (v0 < 0) only")
+    extra = (0.0,) if model.steering_state else ()
+    if kappa == 0.0:
+        return Equilibrium(kappa=0.0, x=tuple([0.0] * (N + 2)) + extra, psi_rad=tuple([0.0] * N), delta_rad=0.0,
+                           omega_rad_s=0.0, e_y_m=0.0, e_theta_rad=0.0, e_h_rad=0.0, u_N_m_s=abs(v0))
+    turn, path_radius = _turn_functions(N, bool(cfg.run.reverse))
+    p = turn_parameters(cfg, kappa)
+    target = 1.0 / abs(kappa)
+    reach = math.sqrt(sum(x * x for x in cfg.vehicle.L_m))
+    if abs(v0) / (cfg.bsrvh.K_head * reach) >= math.pi / 2:
+        raise ConfigError(f"bsrvh.K_head = {cfg.bsrvh.K_head}: too small for a steady turn (|v0| / (K_head R_0) "
+                          f"would exceed pi/2)")
+    hi = target + (cfg.bsrvh.K_soft + abs(v0)) / cfg.bsrvh.K_ct * math.tan(abs(v0) / (cfg.bsrvh.K_head * reach)) + 1.0
+    R_N = brentq(lambda r: path_radius(r, *p) - target, 1e-12, hi, xtol=1e-14, rtol=1e-15, maxiter=500)
+    sigma = 1 if kappa > 0 else -1
+    R, psi, delta, omega, u_N, e_y, e_h = turn[sigma](R_N, *p)
+    psi = [float(v) for v in psi]
+    lim = cfg.limits
+    if abs(delta) > math.radians(lim.delta_max_deg):
+        raise ConfigError(f"--curvature {kappa:g}: no unsaturated equilibrium; the steady turn needs "
+                          f"|delta| = {math.degrees(abs(delta)):.1f} deg > delta_max = {lim.delta_max_deg:g} deg "
+                          f"(|kappa| must be smaller)")
+    for i, (ps, pmax) in enumerate(zip(psi, lim.psi_cmd_max_deg), start=1):
+        if abs(ps) > math.radians(min(pmax, lim.psi_jackknife_deg)):
+            raise ConfigError(f"--curvature {kappa:g}: no unsaturated equilibrium; the steady turn needs "
+                              f"|psi_{i}| = {math.degrees(abs(ps)):.1f} deg > psi_cmd_max = {pmax:g} deg")
+    x = (float(e_y), 0.0, *psi[::-1]) + ((float(delta),) if model.steering_state else ())
+    res = model.f(np.array(x), kappa, saturated=False)
+    if not np.all(np.abs(res) < 1e-9):
+        raise RuntimeError(f"steady turn residual {res} (derivation inconsistent)")
+    return Equilibrium(kappa=float(kappa), x=x, psi_rad=tuple(psi), delta_rad=float(delta), omega_rad_s=float(omega),
+                       e_y_m=float(e_y), e_theta_rad=0.0, e_h_rad=float(e_h), u_N_m_s=float(u_N),
+                       radii_m=tuple(float(r) for r in R))
