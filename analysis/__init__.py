@@ -38,3 +38,36 @@ if "NUMBA_CACHE_DIR" not in os.environ:
         from numba.core import config as _numba_config
 
         _numba_config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+#: The public Python API: ``from analysis import load_config, ClosedLoop, simulate, ...``. Loaded on first use,
+#: so that ``import analysis`` stays light (no sympy, casadi, numba or matplotlib until a name is used).
+_API = {
+    "ConfigError": "analysis.errors",
+    "Config": "analysis.config.params",
+    "load_config": "analysis.config.params",
+    "builtin_path": "analysis.config.paths",
+    "resolve_path": "analysis.config.paths",
+    "ClosedLoop": "analysis.model.closed_loop",
+    "simulate": "analysis.sim.simulate",
+    "simulate_batch": "analysis.sim.simulate",
+    "linearize": "analysis.linear.linearize",
+    "assess": "analysis.linear.stability",
+    "margins": "analysis.linear.margins",
+    "estimate_roa": "analysis.roa.estimate",
+}
+__all__ = ["__version__", *sorted(_API)]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        import importlib
+
+        value = getattr(importlib.import_module(_API[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'analysis' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_API))

@@ -66,3 +66,21 @@ def test_docs_links_resolve():
         text = (DOCS / page).read_text(encoding="utf-8")
         for target in re.findall(r"\]\(([^)#]+\.md)\)", text):
             assert (DOCS / target).exists(), f"docs/{page} links to missing docs/{target}"
+
+
+def test_python_api_example_runs(guide):
+    """The user guide's Python API example is a doctest (config -> model -> StateSpace -> margins -> simulation)."""
+    import doctest
+
+    block = _block(guide, "python-api").replace("```python", "").replace("```", "")
+    test = doctest.DocTestParser().get_doctest(block, {}, "user_guide.python-api", "docs/user_guide.md", 0)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    runner.run(test)
+    assert runner.failures == 0 and runner.tries >= 10
+
+
+def test_package_root_api_is_lazy_and_complete():
+    import analysis
+
+    for name in analysis.__all__:
+        assert getattr(analysis, name) is not None
