@@ -197,11 +197,11 @@ def eq23_polynomial(N: int = 2) -> sp.Expr | None:
 
     The reduced model is that of the last trailer alone, so it does not depend on ``N``; it is
     derived from the chain with ``min(N, 2)`` trailers (the N = 3 derivation costs ~10 s more).
-    ``None`` while the reduced model has not landed.
+    ``None`` if :mod:`derivations.error_dynamics` cannot be imported.
     """
     try:
         from .error_dynamics import reduced_terminal_model
-    except ImportError:  # lands with issue #4
+    except ImportError:  # error_dynamics missing: no Eq. (23) line in the summary
         return None
     red = reduced_terminal_model(min(N, 2))
     cp = red.charpoly

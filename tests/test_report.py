@@ -11,7 +11,7 @@ import json
 import pytest
 
 from analysis.cli import main
-from analysis.report.build import Report, Section, jsonable, optional_module, unavailable
+from analysis.report.context import Report, Section, jsonable, omitted
 from analysis.report.render import to_html, to_markdown, write_report
 
 
@@ -28,10 +28,31 @@ def test_bad_config_is_exit_2(capsys, tmp_path):
     assert "--config" in capsys.readouterr().err
 
 
-def test_missing_module_section_says_so():
-    assert optional_module("analysis.no_such_module") is None
-    s = unavailable("x", "X", "analysis.no_such_module")
-    assert not s.available and "not available in this build" in s.note and not s.blocks
+def test_omitted_section_says_why():
+    s = omitted("x", "X", "nothing to show for N = 4")
+    assert not s.available and s.note == "nothing to show for N = 4" and not s.blocks
+
+
+def test_no_import_circle():
+    """context imports neither build, sections nor findings; sections and findings do not import build."""
+    import ast
+    import importlib.util
+
+    def imported(mod: str) -> set:
+        tree = ast.parse(open(importlib.util.find_spec(mod).origin, encoding="utf-8").read())
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+                names.update(f"{node.module}.{a.name}" for a in node.names)
+            elif isinstance(node, ast.Import):
+                names.update(a.name for a in node.names)
+        return names
+
+    report = {f"analysis.report.{m}" for m in ("build", "sections", "findings")}
+    assert not imported("analysis.report.context") & report
+    for mod in ("analysis.report.sections", "analysis.report.findings", "analysis.report.render"):
+        assert "analysis.report.build" not in imported(mod)
 
 
 def test_writers_are_self_contained(tmp_path):
@@ -46,12 +67,12 @@ def test_writers_are_self_contained(tmp_path):
     fig.savefig(tmp_path / "figures" / "a.png")
     plt.close(fig)
     sec = Section("s", "S").text("x < y").table(["a"], [[1.5]]).figure("figures/a.png", "cap")
-    rep = Report([sec, unavailable("u", "U", "analysis.nothing")], {"build_time_s": 0.1, "trailers": [2]})
+    rep = Report([sec, omitted("u", "U", "no such run for N = 4")], {"build_time_s": 0.1, "trailers": [2]})
     paths = write_report(rep, str(tmp_path))
     html = open(paths[0], encoding="utf-8").read()
     assert "data:image/png;base64," in html and 'src="figures/' not in html
     assert "<script" not in html and "<link" not in html  # no external assets
-    assert "not available in this build" in html and "x &lt; y" in html
+    assert "no such run for N = 4" in html and "x &lt; y" in html
     assert "![cap](figures/a.png)" in to_markdown(rep)
     data = json.load(open(paths[2], encoding="utf-8"))
     assert data["sections"][1]["available"] is False
@@ -59,3 +80,32 @@ def test_writers_are_self_contained(tmp_path):
 
 def test_jsonable_has_no_nan():
     assert jsonable({"a": float("nan"), "b": [1 + 2j], "c": (1, 2)}) == {"a": None, "b": [[1.0, 2.0]], "c": [1, 2]}
+
+
+def test_one_margins_table_from_the_linearization(monkeypatch, tmp_path):
+    """The margins section shows one linear-margins table, one row per case, from margins(linearize(cfg))."""
+    import analysis.linear.crosscheck as cc
+    from analysis.config.params import load_config
+    from analysis.linear.linearize import linearize
+    from analysis.linear.margins import margins
+    from analysis.report import sections
+    from analysis.report.context import Context
+
+    class _Stub:  # the nonlinear cross-check takes minutes; its own tests cover it
+        def __init__(self, cfg, lin, m):
+            self.m = m
+
+        def to_dict(self):
+            return dict(gain_interval_linear_dt=list(self.m.gain_interval_dt), gain_interval_sim=[None, None],
+                        gain_notes=["", ""], delay_steps_linear=self.m.delay_steps_dt, delay_steps_sim=None)
+
+    monkeypatch.setattr(cc, "crosscheck", _Stub)
+    cfg = load_config(trailers=2)
+    sec = sections._margins(Context({2: cfg}, str(tmp_path), lambda s: None))
+    tables = [b for b in sec.blocks if b["kind"] == "table" and "gain margins" in b["headers"]]
+    assert len(tables) == 1 and "LOWER gain margin" in tables[0]["caption"]
+    kappas = (0.0, sections.KAPPA_ARC, -sections.KAPPA_ARC)
+    assert [r[1] for r in tables[0]["rows"]] == [sections.fmt(k, 4) for k in kappas]
+    for k in kappas:
+        assert sec.data["margins"][sections.case_key("N = 2 (paper gains)", k)] == margins(linearize(cfg, k)).to_dict()
+    assert set(sec.data) == {"margins", "crosscheck"}

@@ -2,28 +2,41 @@
 
 Each finding is checked against the result objects the other sections stored in ``ctx.results``
 (see :mod:`analysis.report.sections`); its verdict is computed, not written in. A finding whose
-evidence comes from a module that has not landed says so.
+evidence was not produced for the configurations given (e.g. no N = 2 configuration) is left out.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from analysis.report.build import REFERENCE_RULES, Context, Section, eig_text, fmt
+from analysis.report.context import CARRIED_OVER_LABEL, CURVED, REFERENCE_RULES, Context, Section, eig_text, fmt
 
 __all__ = ["Finding", "findings_section"]
 
-CURVED = ("s-curve", "circular", "figure-eight")
-
 
 class Finding(dict):
-    """``claim``, ``verdict`` (holds / partly / does not hold / not available), ``evidence`` text and ``data``."""
+    """``claim``, ``verdict`` (holds / partly / does not hold), ``evidence`` text, ``data`` and its ``source``.
+
+    Parameters
+    ----------
+    claim : str
+        The paper's claim (with the section it is made in).
+    verdict : str
+        ``"holds"``, ``"partly"`` or ``"does not hold"``.
+    evidence : str
+        The numbers behind the verdict, as text.
+    data : dict, optional
+        The same numbers for ``report.json``.
+    source : str
+        The report section(s) the evidence comes from.
+    """
 
     def __init__(self, claim: str, verdict: str, evidence: str, data: dict | None = None, source: str = ""):
         super().__init__(claim=claim, verdict=verdict, evidence=evidence, data=data or {}, source=source)
 
 
 def _bsrvh_table2(rep) -> Finding:
+    """BS-RVH (N = 2) against Table 2's RMSE_y, hitch angles and saturation residual."""
     rows = [r for r in rep.rows if r.controller == "bsrvh" and r.path in CURVED and r.paper]
     rel = [100 * (r.rmse_y_m / r.paper["rmse_y_m"] - 1) for r in rows]
     dpsi = [abs(a - b) for r in rows for a, b in zip(r.psi_max_deg, r.paper["psi_max_deg"])]
@@ -39,6 +52,8 @@ def _bsrvh_table2(rep) -> Finding:
 
 
 def _reduction(rep) -> Finding:
+    """The claimed RMSE_y reduction of BS-RVH against CURV."""
+
     from analysis.studies.reproduce import PAPER_REDUCTION_PCT
 
     red = {r.path: r.rmse_reduction_vs_curv_pct for r in rep.rows if r.controller == "bsrvh" and r.path in CURVED}
@@ -55,6 +70,7 @@ def _reduction(rep) -> Finding:
 
 
 def _dse(rep) -> Finding:
+    """DSE jackknifes on every curved path."""
     rows = [r for r in rep.rows if r.controller == "dse" and r.path in CURVED]
     jk = all(r.status == "jackknife" for r in rows)
     ev = ", ".join(f"{r.path} at C = {r.completion_pct:.1f} % (paper {r.paper['completion_pct']:.2f} %)" for r in rows)
@@ -64,6 +80,7 @@ def _dse(rep) -> Finding:
 
 
 def _n3(ctx: Context) -> Finding | None:
+    """The recursion at N = 3 with carried-over and with tuned gains (``None`` without both Table 3 runs)."""
     rep3, rep3c = ctx.results.get("rep3"), ctx.results.get("rep3_carried")
     if rep3 is None or rep3c is None:
         return None
@@ -84,53 +101,51 @@ def _n3(ctx: Context) -> Finding | None:
                                                          tuned={r.path: r.rmse_y_m for r in t}), "Table 3 section")
 
 
-def _eq23(ctx: Context) -> Finding:
-    lin = ctx.results.get("linear") or {}
-    key = next((k for k in lin if k.startswith("N = 2")), None)
-    if key is None:
-        return Finding("Eq. (23) describes the terminal-trailer loop (Section 2.5).", "not available",
-                       "the linearisation section is not available in this build.")
-    d = lin[key]
-    ev = d["margins"]["eigenvalues"]
-    zmin = d["margins"]["min_damping"]
-    r23 = d["eq23_roots"]
-    ptxt = ("Eq. (23) at these gains gives " + eig_text(r23)
-            + f" (damping {min(-z.real / abs(z) for z in r23):.3f})") if r23 else \
-        "Eq. (23)'s roots are not available in this build (issue #4)"
-    verdict = "does not hold" if r23 and zmin < 0.5 * min(-z.real / abs(z) for z in r23) else \
-        ("partly" if r23 else "not available")
+def _straight_lin(ctx: Context, N: int, carried_over: bool = False):
+    """The straight-path linearisation of the configured ``N`` (or of the carried-over N = 3 gains), if built."""
+    for (label, kappa), lin in (ctx.results.get("linearizations") or {}).items():
+        if lin is not None and kappa == 0.0 and lin.N == N and (label == CARRIED_OVER_LABEL) == carried_over:
+            return lin
+    return None
+
+
+def _eq23(ctx: Context) -> Finding | None:
+    """Eq. (23) against the full-chain eigenvalues on the straight path (``None`` without an N = 2 linearisation)."""
+    lin = _straight_lin(ctx, 2)
+    if lin is None:
+        return None
+    ev = lin.eigenvalues_ct
+    zmin = min(m["damping"] for m in lin.modes)
+    r23 = lin.reduced.eigenvalues
+    z23 = min(lin.reduced.to_dict()["damping"])
+    carried = _straight_lin(ctx, 3, carried_over=True)
+    stable = "Hurwitz" + (", but barely damped" if zmin < 0.1 else "") if lin.hurwitz else "not Hurwitz"
+    extra = "" if carried is None or carried.hurwitz else (
+        " Positive gains are not sufficient either: with the N = 2 gains carried over to N = 3 the chain has "
+        f"eigenvalues up to Re = {max(carried.eigenvalues_ct.real):.3f} 1/s (linearisation section).")
     return Finding("The terminal-trailer errors converge as Eq. (23) predicts: Hurwitz for K_head, u_N, c > 0 "
-                   "(Section 2.5).", verdict,
+                   "(Section 2.5).", "does not hold" if zmin < 0.5 * z23 else "partly",
                    f"the full chain at the paper's gains (straight path) has eigenvalues {eig_text(ev)}, minimum "
-                   f"damping {zmin:.3f}: Hurwitz, but barely damped; {ptxt}. Positive gains are not sufficient "
-                   "either: the N = 2 gains carried over to N = 3 are not Hurwitz (linearisation section).",
-                   dict(full_chain=ev, eq23=r23, min_damping=zmin), "linearisation section")
+                   f"damping {zmin:.3f}: {stable}; Eq. (23) at these gains gives {eig_text(r23)} (damping "
+                   f"{z23:.3f}).{extra}", dict(full_chain=ev, eq23=r23, min_damping=zmin), "linearisation section")
 
 
 def _chatter(ctx: Context) -> Finding | None:
+    """Whether the steering rate limit stays inactive, and the steering gain that explains why not."""
     rep = ctx.results.get("rep2")
-    if rep is None:
+    lin = _straight_lin(ctx, 2)
+    if rep is None or lin is None:
         return None
     res = rep.runs.get(("bsrvh", "circular", 2))
     cfg = res.setup.cfg
     frac = res.chatter.rate_limited_pct / 100.0
     alt = ctx.results.get("reference_rule_circular")
-    K = None
-    tune = _opt("analysis.studies.tune")
-    if tune is not None:
-        lin = tune.straight_linearization(cfg)
-        K = lin["K"]
-    rot = None
-    if K is not None:
-        # a rigid rotation by eps about the last axle (an e_theta step) turns every theta_i by eps and moves
-        # the tractor axle sideways by -sum(L_i) eps on the straight path
-        rot = abs(float(np.sum(K[1:]) - K[0] * np.sum(res.setup.L[1:])))
-    lz = ctx.results.get("linearize_n2")
-    if lz is not None:  # issue #4's error-coordinate feedback row: d delta / d e_theta directly
-        rot = abs(float(np.ravel(lz.K)[1]))
-    gain = (f"the steering row of the straight-path linearisation, d delta / d(y_0, theta_0..theta_N), is "
-            f"[{fmt(list(K), 4)}], i.e. {rot:.0f} rad of steering per rad of e_theta (rigid rotation about the "
-            "last axle)") if K is not None else "the steering gain is not available"
+    K = np.ravel(lin.K)
+    state = lin.to_dict()["state"]
+    rot = abs(float(K[state.index("e_theta")]))
+    gain = (f"the steering row of the straight-path linearisation, d delta / d({', '.join(state)}), is "
+            f"[{fmt(list(K), 4)}], i.e. {rot:.0f} rad of steering per rad of e_theta (a rotation of the chain "
+            "about the last axle)")
     rule = cfg.run.interpolate_reference
     cause = ("so the per-step jump of the reference point (path step "
              f"{cfg.run.path_ds_m} m) becomes steering chatter." if not rule else
@@ -143,13 +158,13 @@ def _chatter(ctx: Context) -> Finding | None:
                    "(implicit in Sections 3.2, 4.2).", "does not hold" if frac > 0.1 else "holds",
                    f"on the circular path the applied steering is rate-limited on {100 * frac:.0f} % of the steps "
                    f"({REFERENCE_RULES[rule]}): {gain}; {cause}{other}",
-                   dict(rate_limited_fraction=frac, steering_row=None if K is None else list(K),
-                        steering_per_e_theta=rot, interpolate_reference=rule,
-                        other_rule=None if alt is None else alt.chatter.to_dict()),
-                   "Table 2 runs, analysis.studies.tune.straight_linearization")
+                   dict(rate_limited_fraction=frac, steering_row=list(K), steering_per_e_theta=rot,
+                        interpolate_reference=rule, other_rule=None if alt is None else alt.chatter.to_dict()),
+                   "Table 2 runs, linearisation section")
 
 
 def _offset(ctx: Context) -> list:
+    """Saturation and the Eq. (22) bound, from the lateral-offset probe and every trajectory."""
     off = ctx.results.get("offset_run")
     b = (ctx.results.get("bounds") or {})
     lab = next((k for k in b if k.startswith("straight +")), None)
@@ -180,10 +195,10 @@ def _offset(ctx: Context) -> list:
 
 
 def _roa(ctx: Context) -> Finding | None:
+    """Local stability: certified against simulated basin size (``None`` without region-of-attraction runs)."""
     res = ctx.results.get("roa")
     if not res:
-        return Finding("The local analysis holds in a useful region (Section 2.5).", "not available",
-                       "the region-of-attraction section is not available in this build.")
+        return None
     parts, fails = [], 0
     for (n, eq), r in sorted(res.items()):
         d = r.to_dict()
@@ -197,6 +212,7 @@ def _roa(ctx: Context) -> Finding | None:
 
 
 def _casadi(ctx: Context) -> Finding | None:
+    """Agreement of the analysis model, its CasADi twin and the Euler simulator."""
     val = ctx.results.get("validate")
     if not val:
         return None
@@ -208,12 +224,6 @@ def _casadi(ctx: Context) -> Finding | None:
                    f"AD vs sympy Jacobians within {j:.1e}; Euler against CVODES converges at order "
                    f"{', '.join(f'{x:.2f}' for x in o)} (N = {', '.join(str(n) for n in sorted(val))}).",
                    dict(jacobian_max_abs_diff=j, observed_order=o), "CasADi section")
-
-
-def _opt(name: str):
-    from analysis.report.build import optional_module
-
-    return optional_module(name)
 
 
 def findings_section(ctx: Context) -> Section:

@@ -5,7 +5,7 @@ equations are shown as their LaTeX source.
 
 Examples
 --------
->>> from analysis.report.build import Report, Section
+>>> from analysis.report.context import Report, Section
 >>> rep = Report([Section("s", "S").text("a < b")], {"build_time_s": 1.0})
 >>> "a &lt; b" in to_html(rep, ".")
 True
@@ -21,7 +21,7 @@ import json
 import os
 import re
 
-from analysis.report.build import Report
+from analysis.report.context import Report
 
 __all__ = ["to_html", "to_markdown", "write_report"]
 
@@ -44,7 +44,7 @@ figcaption{font-size:12px;color:#555}
 .meta{color:#555;font-size:13px} nav{font-size:13px;margin:10px 0 0;line-height:1.7}
 nav a{margin-right:12px;white-space:nowrap}
 .v-holds{background:#e3f6e5!important;font-weight:600} .v-partly{background:#fff6d6!important;font-weight:600}
-.v-does-not-hold{background:#fde4e4!important;font-weight:600} .v-not-available{background:#eee!important}
+.v-does-not-hold{background:#fde4e4!important;font-weight:600}
 details>summary{cursor:pointer;font-weight:600;margin:10px 0 4px}
 """
 
@@ -55,11 +55,13 @@ def _inline(text: str) -> str:
 
 
 def _img(out_dir: str, rel: str) -> str:
+    """The PNG ``out_dir/rel`` as a base64 data URI."""
     with open(os.path.join(out_dir, rel), "rb") as fh:
         return "data:image/png;base64," + base64.b64encode(fh.read()).decode("ascii")
 
 
 def _html_block(b: dict, out_dir: str, findings: bool) -> str:
+    """One display block as HTML; in the findings table the verdict cell gets a colour class."""
     k = b["kind"]
     if k == "text":
         return f"<p>{_inline(b['text'])}</p>"
@@ -108,6 +110,7 @@ def to_html(rep: Report, out_dir: str) -> str:
 
 
 def _md_cell(c: str) -> str:
+    """A table cell safe inside a Markdown table row."""
     return c.replace("|", "\\|").replace("\n", " ")
 
 

@@ -1,35 +1,58 @@
 """The sections of ``bsrvh report`` (see :mod:`analysis.report.build`), each built from result objects.
 
-Each builder takes the :class:`analysis.report.build.Context`, stores the result objects it made in
-``ctx.results`` (the findings read them there) and returns a :class:`analysis.report.build.Section`.
+Each builder takes the :class:`analysis.report.context.Context`, stores the result objects it made in
+``ctx.results`` (the findings read them there) and returns a :class:`analysis.report.context.Section`.
 """
 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
-from analysis.errors import ConfigError
+from analysis.config.params import Config, config_reference
 from analysis.config.paths import C_RADIUS_M
-from analysis.report.build import (REFERENCE_RULES, ROA_SETTINGS, Context, Section, _carried_over_n3, config_section, eig_text, fmt,
-                     optional_module, unavailable)
+from analysis.errors import ConfigError
+from analysis.report.context import (CARRIED_OVER_LABEL, CURVED, GAIN_SCAN, REFERENCE_RULES, ROA_SETTINGS, Context,
+                                     Section, carried_over_n3, eig_text, estimate_roa, fmt, interval_text,
+                                     linear_cases, omitted)
 
-__all__ = ["DISPLAY", "STEPS"]
+__all__ = ["DISPLAY", "STEPS", "case_key", "config_section"]
 
-CURVED = ("s-curve", "circular", "figure-eight")
 #: Lateral offset (m) of the straight-path start used to probe saturation (findings, bounds section).
 OFFSET_M = 0.3
+#: Curvature of the circular path's arc (1/m); the linear analysis uses both turn directions.
+KAPPA_ARC = 1.0 / C_RADIUS_M
+
+
+def config_section(ctx: Context) -> Section:
+    """Every configuration key with its unit, allowed range and the value for each N."""
+    sec = Section("configuration", "Configuration")
+    ns = sorted(ctx.cfgs)
+    vals = {n: ctx.cfgs[n].to_dict() for n in ns}
+    rows = []
+    for ref in config_reference():
+        sec_name, key = ref["key"].split(".", 1)
+        rows.append([ref["key"], ref["unit"], *[fmt(vals[n][sec_name][key]) for n in ns], ref["meaning"]])
+    sec.text("Embedded defaults: N = 2 is the paper's Table 1 with the Section 3.3 gains; N = 3 is Section 4.4 "
+             "(L_3 = 2.5 m, v0 = -0.25 m/s) with gains found by `bsrvh tune`, because the paper gives none for "
+             "N = 3 (see the Table 3 section and docs/three_trailers.md). Keys: docs/user_guide.md.")
+    sec.table(["key", "unit", *[f"N = {n}" for n in ns], "meaning"], rows)
+    sec.data = {str(n): vals[n] for n in ns}
+    return sec
 
 
 def _derivation(ctx: Context) -> Section:
+    """Every derived equation per N as LaTeX, with the compact chain forms' residual."""
+
     from derivations.summary import chain_form_residual, derivation_equations
 
     sec = Section("derivation", "Derivation summary (generated from derivations/)")
     sec.text("Every equation below is printed by sympy.latex from the objects in derivations/ "
              "(kinematics.derive_chain, bsrvh.bsrvh_law, bsrvh.steering_constraint, bounds), via "
-             "derivations/summary.py; docs/theory.md carries the same generated block and tests/test_docs.py keeps "
-             "it in sync. Sub-expressions defined by an earlier line are shown by their symbol. The chain is "
+             "derivations/summary.py; docs/theory.md carries the same generated block. Sub-expressions defined by "
+             "an earlier line are shown by their symbol. The chain is "
              "derived from hitch geometry and no-slip; the compact forms v_i = v_{i-1} cos psi_i and "
              "theta_i' = v_{i-1} sin(psi_i) / L_i equal the derived expressions to the residual shown.")
     res = {}
@@ -40,14 +63,11 @@ def _derivation(ctx: Context) -> Section:
                       + ("" if n == min(ctx.cfgs) else " — click to expand"), eqs, open_=n == min(ctx.cfgs))
     sec.data = dict(chain_form_residual={str(n): r for n, r in res.items()},
                     equations={str(n): [e.to_dict() for e in derivation_equations(n)] for n in ctx.cfgs})
-    has23 = any(e.key == "hurwitz.eq23" for n in ctx.cfgs for e in derivation_equations(n))
-    if not has23:
-        sec.text("Eq. (23) (reduced terminal-trailer polynomial): not available in this build "
-                 "(derivations.error_dynamics.reduced_terminal_model has not landed).")
     return sec
 
 
 def _rows_table(sec: Section, rep, caption: str) -> None:
+    """Append a Table 2 / Table 3 style table of ``rep.rows`` (ours beside the paper) to ``sec``."""
     rows = []
     for r in rep.rows:
         p = r.paper or {}
@@ -71,7 +91,7 @@ def _reference_rule_rows(ctx: Context, sec: Section, rep2) -> list:
     other = cfg.with_overrides({"run": {"interpolate_reference": not cfg.run.interpolate_reference}})
     name = REFERENCE_RULES
     rows, out = [], []
-    for path_name in ("s-curve", "circular", "figure-eight"):
+    for path_name in CURVED:
         base = rep2.runs.get(("bsrvh", path_name, 2))
         if base is None:
             continue
@@ -101,7 +121,24 @@ def _reference_rule_rows(ctx: Context, sec: Section, rep2) -> list:
     return out
 
 
+def _reproduction_caption(name: str) -> str:
+    """What a reproduction figure shows, from its file name (``fig<k>_trajectories_<path>_N<n>.png``, ``fig7_...``)."""
+    m = re.match(r"fig(\d+)_trajectories_(.+)_N(\d+)\.png$", name)
+    if m:
+        k, path, n = m.groups()
+        what = ("every body, hitch angles and steering per controller" if path == "figure-eight" else
+                "last trailer against the reference, e_y and psi_N over time")
+        return f"Fig. {k} counterpart: DSE, CURV and BS-RVH on the {path} path, N = {n}: {what}."
+    m = re.match(r"fig7_bsrvh_(.+)_N(\d+)\.png$", name)
+    if m:
+        return (f"Fig. 7 counterpart: BS-RVH on the {m.group(1)} path, N = {m.group(2)}: speed, hitch angles and "
+                "acceleration of every body.")
+    return "Counterpart of one of the paper's figures."
+
+
 def _tables(ctx: Context) -> Section:
+    """Table 2 (N = 2) and Table 3 (N = 3, embedded and carried-over gains) beside the paper, with figures."""
+
     from analysis.studies.figures import write_fig8, write_reproduction_figures
     from analysis.studies.reproduce import PAPER_REDUCTION_PCT, reproduce_table2, reproduce_table3
 
@@ -117,8 +154,7 @@ def _tables(ctx: Context) -> Section:
                     "straight path for N = 2.")
         for f in write_reproduction_figures(rep2, ctx.fig_dir):
             name = f.rsplit("/", 1)[-1]
-            sec.figure(f"figures/{name}", f"{name}: counterpart of the paper's figure (written by "
-                       "analysis.studies.figures.write_reproduction_figures)")
+            sec.figure(f"figures/{name}", _reproduction_caption(name))
         data["table2"] = rep2.to_dict()
         data["reference_rule"] = _reference_rule_rows(ctx, sec, rep2)
         fig7 = rep2.fig7()
@@ -132,7 +168,7 @@ def _tables(ctx: Context) -> Section:
     if 3 in ctx.cfgs:
         cfg3 = ctx.cfgs[3]
         rep3 = reproduce_table3(cfg3, progress=ctx.progress)
-        rep3c = reproduce_table3(_carried_over_n3(), progress=ctx.progress)
+        rep3c = reproduce_table3(carried_over_n3(), progress=ctx.progress)
         ctx.results.update(rep3=rep3, rep3_carried=rep3c)
         g = cfg3.bsrvh
         sec.text(f"Table 3 (BS-RVH, N = 3, v0 = {cfg3.run.v0_m_s:g} m/s) with the embedded N = 3 gains "
@@ -140,43 +176,66 @@ def _tables(ctx: Context) -> Section:
                  f"K_psi = [{fmt(list(g.K_psi))}] (from `bsrvh tune`; the paper gives no N = 3 gains).")
         _rows_table(sec, rep3, "Table 3 with the embedded (tuned) gains. Table 3's '<0.001' entries are shown "
                     "as 0.001.")
-        _rows_table(sec, rep3c, "Table 3 with the N = 2 gains carried over stage by stage (K_psi = [2, 1, 1], "
-                    "analysis/config/data/carried_over_n3.toml).")
+        _rows_table(sec, rep3c, "Table 3 with the N = 2 gains carried over stage by stage (K_psi = [2, 1, 1]).")
         for rep, name, title in ((rep3, "fig8_bsrvh_N3.png", "embedded N = 3 gains"),
                                  (rep3c, "fig8_bsrvh_N3_carried_over.png", "carried-over N = 2 gains")):
             for f in write_fig8(rep, ctx.fig_dir, name=name, title=title):
-                sec.figure(f"figures/{name}", f"Fig. 8 counterpart, {title} (analysis.studies.figures.write_fig8)")
+                sec.figure(f"figures/{name}", f"Fig. 8 counterpart: BS-RVH, N = 3, every body on the four paths, "
+                           f"{title}")
         data.update(table3=rep3.to_dict(), table3_carried_over=rep3c.to_dict())
     sec.data = data
     return sec
 
 
 def _validate_results(ctx: Context) -> dict:
-    """CasADi validation per N: N = 2 here, N = 3 from the worker."""
+    """CasADi validation per N: N = 3 from the worker when there is one, the others in this process."""
     if "validate" in ctx.results:
         return ctx.results["validate"]
-    out = {}
-    cc = optional_module("analysis.roa.casadi_check")
-    if cc is not None:
-        for n in sorted(ctx.cfgs):
-            if n == 3 and ctx.worker is not None:
-                out[n] = ctx.worker.result()["validate"]
-            else:
-                out[n] = cc.validate(ctx.cfgs[n])
+    from analysis.roa.casadi_check import validate
+
+    out = {n: ctx.worker.result()["validate"] if n == 3 and ctx.worker is not None else validate(ctx.cfgs[n])
+           for n in sorted(ctx.cfgs)}
     ctx.results["validate"] = out
     return out
 
 
+def case_key(label: str, kappa: float) -> str:
+    """JSON key of a linear case at curvature ``kappa`` (1/m), e.g. ``'N = 2 (paper gains) kappa=0.064516'``."""
+    return f"{label} kappa={kappa:.5g}"
+
+
+def _lin(ctx: Context, label: str, cfg: Config, kappa: float):
+    """The :class:`~analysis.linear.linearize.Linearization` of case ``label`` at ``kappa``, computed once.
+
+    Cached in ``ctx.results["linearizations"]`` under ``(label, kappa)``. ``None`` if ``cfg`` has no
+    unsaturated equilibrium there (the reason goes to ``ctx.results["linearization_skipped"]``).
+    """
+    from analysis.linear.linearize import linearize
+
+    cache = ctx.results.setdefault("linearizations", {})
+    if (label, kappa) not in cache:
+        try:
+            cache[(label, kappa)] = linearize(cfg, kappa=kappa)
+        except ConfigError as exc:  # e.g. a user configuration whose steady turn saturates
+            cache[(label, kappa)] = None
+            ctx.results.setdefault("linearization_skipped", {})[case_key(label, kappa)] = str(exc)
+    return cache[(label, kappa)]
+
+
+def _skipped_text(ctx: Context) -> str:
+    """Caption suffix naming the linear cases without an unsaturated equilibrium (empty if none)."""
+    skipped = ctx.results.get("linearization_skipped") or {}
+    return "" if not skipped else " No unsaturated equilibrium: " + "; ".join(f"{k}: {v}" for k, v in skipped.items())
+
+
 def _equilibria(ctx: Context) -> Section:
-    title = "Equilibria"
+    """Rootfinder equilibria against the closed form, and the steady turns of every linear case."""
     val = _validate_results(ctx)
-    if not val:
-        return unavailable("equilibria", title, "analysis.roa.casadi_check")
-    sec = Section("equilibria", title)
+    sec = Section("equilibria", "Equilibria")
     sec.text("Equilibria of the closed loop in error coordinates x = (e_y, e_theta, psi_N, ..., psi_1) on the "
-             "straight path (kappa = 0) and on the circular path's arc (kappa = 1/15.5 1/m): CasADi's Newton "
-             "rootfinder started at 0 against the closed-form reduction (analysis.roa.casadi_check.validate). BS-RVH "
-             "has no curvature feedforward, so the steady e_y is nonzero on the arc.")
+             f"straight path (kappa = 0) and on the circular path's arc (kappa = 1/{C_RADIUS_M:g} 1/m): CasADi's "
+             "Newton rootfinder started at 0 against the closed-form reduction. BS-RVH has no curvature "
+             "feedforward, so the steady e_y is nonzero on the arc.")
     rows, data = [], {}
     for n, v in sorted(val.items()):
         for e in v.equilibria:
@@ -186,198 +245,166 @@ def _equilibria(ctx: Context) -> Section:
         data[str(n)] = v.equilibria
     sec.table(["N", "kappa [1/m]", "e_y* [mm]", "e_theta* [mrad]", "psi_1*..psi_N* [deg]",
                "|rootfinder - closed form|"], rows)
-    lz = optional_module("analysis.linear.linearize")
-    if lz is None:
-        sec.text("Steady steering angles and e_h* (derivations/equilibria.py, issue #4): not available in this build.")
-    else:
-        rows2, steady = [], {}
-        for label, cfg in _linear_cases(ctx):
-            for kappa in (1 / 15.5, -1 / 15.5):
-                eq = lz.find_equilibrium(cfg, kappa)
-                steady[f"{label} kappa={kappa:+.5f}"] = dict(delta_deg=math.degrees(eq.delta_rad), e_h_rad=eq.e_h_rad,
-                                                             e_y_m=eq.e_y_m, psi_rad=list(eq.psi_rad))
-                rows2.append([label, fmt(kappa, 4), f"{math.degrees(eq.delta_rad):.3f}", f"{eq.e_h_rad * 1e3:.4g}",
-                              f"{eq.e_y_m * 1e3:.4g}", ", ".join(f"{math.degrees(a):.3f}" for a in eq.psi_rad)])
-        sec.table(["case", "kappa [1/m]", "delta* [deg]", "e_h* [mrad]", "e_y* [mm]", "psi_1*..psi_N* [deg]"], rows2,
-                  "Steady turns from derivations/equilibria.py (closed form, issue #4) via analysis.linear.linearize."
-                  "find_equilibrium; both turn directions (the offsets flip sign).")
-        data["steady_turns"] = steady
+    rows, steady = [], {}
+    for label, cfg in linear_cases(ctx.cfgs):
+        for kappa in (KAPPA_ARC, -KAPPA_ARC):
+            lin = _lin(ctx, label, cfg, kappa)
+            if lin is None:
+                continue
+            eq = lin.equilibrium
+            steady[f"{label} kappa={kappa:+.5f}"] = dict(delta_deg=math.degrees(eq.delta_rad), e_h_rad=eq.e_h_rad,
+                                                         e_y_m=eq.e_y_m, psi_rad=list(eq.psi_rad))
+            rows.append([label, fmt(kappa, 4), f"{math.degrees(eq.delta_rad):.3f}", f"{eq.e_h_rad * 1e3:.4g}",
+                         f"{eq.e_y_m * 1e3:.4g}", ", ".join(f"{math.degrees(a):.3f}" for a in eq.psi_rad)])
+    sec.table(["case", "kappa [1/m]", "delta* [deg]", "e_h* [mrad]", "e_y* [mm]", "psi_1*..psi_N* [deg]"], rows,
+              "Steady turns on the circular path's arc in both directions (closed form of the derived chain): "
+              "steering angle, heading error, lateral offset and hitch angles; the offsets flip sign with the turn."
+              + _skipped_text(ctx))
+    data["steady_turns"] = steady
     sec.data = data
     return sec
 
 
-def _eq23_roots(cfg) -> list | None:
-    """Roots of the derived Eq. (23) at ``cfg`` on the straight path (u_N = |v0|), if the reduced model has landed."""
-    import sympy as sp
-
-    from derivations.summary import eq23_polynomial
-
-    poly = eq23_polynomial(cfg.N)
-    if poly is None:
-        return None
-    g = cfg.bsrvh
-    vals = {"K_head": g.K_head, "K_ct": g.K_ct, "K_soft": g.K_soft, "u_N": abs(cfg.run.v0_m_s), "v0": cfg.run.v0_m_s}
-    poly = poly.subs({sym: vals[str(sym)] for sym in poly.free_symbols if str(sym) in vals})
-    lam = list(poly.free_symbols)
-    if len(lam) != 1:
-        return None
-    return [complex(r) for r in sp.Poly(poly, lam[0]).nroots()]
-
-
-def _error_coordinate_table(ctx: Context, sec: Section, cases: list) -> None:
-    """Issue #4's linearisation in error coordinates at kappa = 0 and the circular arc, both turn directions."""
-    lz = optional_module("analysis.linear.linearize")
-    if lz is None or not hasattr(lz, "linearize"):
-        sec.text("Linearisation in error coordinates at the curvature equilibria, the Euler map and the symbolic "
-                 "Routh-Hurwitz conditions (analysis/linear/linearize.py, analysis/linear/stability.py, issue #4): not available "
-                 "in this build.")
-        return
-    kap = 1.0 / 15.5
-    rows, data = [], {}
-    try:
-        for label, cfg in cases:
-            for k in (0.0, kap, -kap):
-                lin = lz.linearize(cfg, k)
-                d = lin.to_dict()
-                rows.append([label, fmt(k, 4), eig_text(d["eigenvalues_ct"]), "yes" if d["hurwitz"] else "NO",
-                             fmt(d["spectral_radius_dt"], 6), eig_text(d["reduced_eq23"]["eigenvalues"])])
-                data[f"{label} kappa={k:.5g}"] = d
-                if label.startswith("N = 2") and k == 0.0:
-                    ctx.results["linearize_n2"] = lin
-                    sec.figure(ctx.fig(lin.plot(None), "poles_N2_straight.png"),
-                               "N = 2, straight: full-chain poles against Eq. (23) (Linearization.plot)")
-    except Exception as exc:  # issue #4 still landing: say so rather than stop the report
-        sec.text(f"analysis.linear.linearize is present but failed in this build: {type(exc).__name__}: {exc}")
-        return
-    sec.table(["case", "kappa [1/m]", "eigenvalues (CT) [1/s]", "Hurwitz", "Euler spectral radius",
-               "Eq. (23) at this point [1/s]"], rows, "analysis.linear.linearize: unsaturated loop in error coordinates "
-              "(e_y, e_theta, psi_N..psi_1), derived symbolically; Euler map I + dt A.")
-    sec.data["error_coordinates"] = data
-
-
-def _linear_cases(ctx: Context) -> list:
-    """(label, Config) of the linear analysis: each configured N, plus the N = 2 gains carried over to N = 3."""
-    cases = [(f"N = {n}" + (" (embedded, tuned)" if n == 3 else " (paper gains)"), ctx.cfgs[n]) for n in sorted(ctx.cfgs)]
-    if 3 in ctx.cfgs:
-        cases.append(("N = 3 (N = 2 gains carried over)", _carried_over_n3()))
-    return cases
-
-
 def _gain_map(ctx: Context, sec: Section) -> None:
-    gm = optional_module("analysis.linear.gainmap")
-    if gm is None:
-        sec.text("Gain-space Hurwitz maps (analysis/linear/gainmap.py, issue #4): not available in this build.")
-        return
+    """Append the (K_head, K_psi1) Hurwitz map of each configured N to ``sec``."""
+
+    from analysis.linear.gainmap import gain_map
+
     maps = {}
     for n in sorted(ctx.cfgs):
-        g = gm.gain_map(ctx.cfgs[n], "K_head", "K_psi1", (0.05, 5.0), (0.1, 10.0), n=61)
+        g = gain_map(ctx.cfgs[n], "K_head", "K_psi1", (0.05, 5.0), (0.1, 10.0), n=61)
         d = g.to_dict(data=False)
         maps[str(n)] = d
         sec.figure(ctx.fig(g.plot(None), f"gainmap_N{n}_khead_kpsi1.png"),
-                   f"N = {n}: Hurwitz region over (K_head, K_psi1), other gains as configured, configured point marked; "
-                   f"stable fraction {fmt(d['stable_fraction'], 3)}, Routh vs eigenvalue agreement "
-                   f"{fmt(d['agreement'], 4)} (GainMap.plot)")
+                   f"N = {n}, straight path: Hurwitz region over (K_head, K_psi1), other gains as configured, "
+                   f"configured point marked; stable fraction {fmt(d['stable_fraction'], 3)}, Routh-Hurwitz and "
+                   f"eigenvalues agree on {100 * d['agreement']:.4g} % of the grid.")
     sec.data["gain_maps"] = maps
 
 
 def _linearization(ctx: Context) -> Section:
-    title = "Linearisation and Hurwitz (Eq. 23 against the full chain)"
-    tune = optional_module("analysis.studies.tune")
-    if tune is None:
-        return unavailable("linearization", title, "analysis.studies.tune / analysis.linear.linearize")
-    sec = Section("linearization", title)
-    sec.text("Full chain: the closed loop (plant + unsaturated BS-RVH) linearised about the straight-path "
-             "equilibrium (analysis.studies.tune.linear_margins, central differences of the compiled kinematics and law; "
-             "N + 2 eigenvalues). Eq. (23): the paper's reduced terminal-trailer polynomial "
-             "lambda^2 + K_head lambda + u_N K_head c, c = K_ct / (K_soft + |v0|), u_N = |v0| on the straight path.")
-    cases = _linear_cases(ctx)
+    """Eigenvalues, Hurwitz verdict and Eq. (23) roots of every linear case on the straight path and the arc."""
+
+    from analysis.linear.stability import assess
+
+    sec = Section("linearization", "Linearisation and Hurwitz (Eq. 23 against the full chain)")
+    sec.text("Full chain: the closed loop (plant + unsaturated BS-RVH) linearised in error coordinates "
+             "x = (e_y, e_theta, psi_N, ..., psi_1) about its equilibrium on the straight path (kappa = 0) and on "
+             f"the circular path's arc in both directions (kappa = ±1/{C_RADIUS_M:g} 1/m), derived symbolically: "
+             "N + 2 eigenvalues; the simulator runs the Euler map I + dt A. Eq. (23): the paper's reduced "
+             "terminal-trailer polynomial lambda^2 + K_head lambda + u_N K_head c, c = K_ct / (K_soft + |v0|), "
+             "at the same operating point (u_N = speed of the last trailer, |v0| on the straight path).")
     rows, data = [], {}
-    for label, cfg in cases:
-        m = tune.linear_margins(cfg)
-        ev = m["eigenvalues"]
-        lam = np.array([complex(*p) for p in ev])
-        zeta = [(-z.real / abs(z)) if abs(z) > 0 else 1.0 for z in lam]
-        r23 = _eq23_roots(cfg)
-        hurwitz = bool(max(lam.real) < 0)
-        rows.append([label, eig_text(ev), "yes" if hurwitz else "NO", fmt(min(zeta), 3), fmt(m["decay_rate"], 3),
-                     "-" if r23 is None else eig_text(r23),
-                     "-" if r23 is None else fmt(min(-z.real / abs(z) for z in r23), 3)])
-        data[label] = dict(margins=m, eq23_roots=r23, hurwitz=hurwitz)
-        ctx.results.setdefault("linear", {})[label] = data[label]
-    sec.table(["case", "full-chain eigenvalues [1/s]", "Hurwitz", "min damping", "decay rate [1/s]",
-               "Eq. (23) roots [1/s]", "Eq. (23) damping"], rows,
-              "Straight path. Curvature equilibria: eigenvalues in the region-of-attraction section (CasADi AD Jacobian).")
-    sec.data = data
-    _error_coordinate_table(ctx, sec, cases)
+    for label, cfg in linear_cases(ctx.cfgs):
+        for k in (0.0, KAPPA_ARC, -KAPPA_ARC):
+            lin = _lin(ctx, label, cfg, k)
+            if lin is None:
+                continue
+            v = assess(lin, cfg=cfg)
+            zeta = min(m["damping"] for m in lin.modes)
+            decay = -float(np.max(lin.eigenvalues_ct.real))
+            d = lin.to_dict()
+            routh = f"{'holds' if v.routh_hurwitz else 'fails'} ({v.routh_source})" + ("" if v.agree else " DISAGREES")
+            rows.append([label, fmt(k, 4), eig_text(lin.eigenvalues_ct), v.verdict, routh, fmt(zeta, 3), fmt(decay, 3),
+                         fmt(d["spectral_radius_dt"], 6), eig_text(lin.reduced.eigenvalues),
+                         fmt(min(d["reduced_eq23"]["damping"]), 3)])
+            data[case_key(label, k)] = dict(d, min_damping=zeta, decay_rate=decay, stability={
+                key: val for key, val in v.to_dict().items() if key not in ("eigenvalues", "spectral_radius_dt")})
+            if lin.N == 2 and k == 0.0 and label != CARRIED_OVER_LABEL:
+                sec.figure(ctx.fig(lin.plot(None), "poles_N2_straight.png"),
+                           "N = 2, straight path: closed-loop poles of the full chain (crosses) against the "
+                           "reduced Eq. (23) model (circles).")
+    sec.table(["case", "kappa [1/m]", "eigenvalues (CT) [1/s]", "verdict", "Routh-Hurwitz", "min damping",
+               "decay rate [1/s]", "Euler spectral radius", "Eq. (23) roots [1/s]", "Eq. (23) damping"], rows,
+              "Verdict from the eigenvalues (undetermined within 1e-9 1/s of the imaginary axis), checked against "
+              "the Routh-Hurwitz first column: symbolic straight-path conditions where derived (N = 2), the "
+              "numeric characteristic polynomial otherwise. Decay rate = -max Re lambda; the Euler map is stable "
+              "iff its spectral radius is < 1." + _skipped_text(ctx))
+    sec.data = dict(linearizations=data)
     _gain_map(ctx, sec)
     return sec
 
 
-def _margins(ctx: Context) -> Section:
-    title = "Margins"
-    lin = ctx.results.get("linear")
-    if not lin:
-        return unavailable("margins", title, "analysis.studies.tune / analysis.linear.margins")
-    sec = Section("margins", title)
-    sec.text("Loop broken at the steering input, straight-path linearisation (analysis.studies.tune.linear_margins): the "
-             "interval of loop-gain factors on the steering command that keeps the loop Hurwitz (exact eigenvalue "
-             "scan; '-' = unbounded within 1e-3..1e3), python-control's phase margin and stability margin "
-             "(min |1 + L(jw)|).")
-    rows = []
-    for label, d in lin.items():
-        m = d["margins"]
-        lo, hi = m["gain_margin_interval"]
-        rows.append([label, fmt(lo, 4), fmt(hi, 4), fmt(m["phase_margin_deg"], 4), fmt(m["gain_crossover_rad_s"], 4),
-                     fmt(m["stability_margin"], 4)])
-    sec.table(["case", "min loop gain", "max loop gain", "phase margin [deg]", "crossover [rad/s]",
-               "stability margin"], rows)
-    sec.data = {k: v["margins"] for k, v in lin.items()}
-    mg, lz = optional_module("analysis.linear.margins"), optional_module("analysis.linear.linearize")
-    if mg is None or lz is None:
-        sec.text("Delay margins and their nonlinear-simulation cross-checks (analysis/linear/margins.py, issue #4): not "
-                 "available in this build.")
-        return sec
-    rows, data = [], {}
-    for label, cfg in _linear_cases(ctx):
-        d = mg.margins(lz.linearize(cfg)).to_dict()
-        data[label] = d
-        rows.append([label, "yes" if d["nominal_stable"] else "NO", fmt(d["gain_margins"], 4),
-                     fmt(d["phase_margins_deg"], 4), fmt(d["delay_margin_s"], 4), fmt(d["gain_interval"], 4),
-                     fmt(d["gain_interval_dt"], 4), fmt(d["delay_margin_dt_s"], 3), fmt(d["stability_margin"], 4)])
-    sec.table(["case", "stable", "gain margins", "phase margins [deg]", "delay margin [s]", "exact gain interval (CT)",
-               "gain interval (Euler, dt)", "delay tolerated (Euler) [s]", "stability margin"], rows,
-              "analysis.linear.margins.margins on analysis.linear.linearize (straight path): python-control margins of "
-              "L = -K (sI - A_ol)^-1 B and the exact gain/delay limits. A gain margin below 1 is a lower margin (the "
-              "open loop is unstable).")
-    sec.data["issue4"] = data
-    rows, cross = [], {}
-    curves = [(f"N = {n}, kappa = {sign}1/{C_RADIUS_M:g}", ctx.cfgs[n], sign_v / C_RADIUS_M)
-              for n in sorted(ctx.cfgs) for sign, sign_v in (("+", 1.0), ("-", -1.0))]
-    skipped = []
-    for label, cfg, kappa in [(lab, c, 0.0) for lab, c in _linear_cases(ctx)] + curves:
-        try:
-            lin_ = lz.linearize(cfg, kappa=kappa)
-            if not mg.margins(lin_).nominal_stable:
-                continue
-            from analysis.linear.crosscheck import crosscheck
+def _margin_cases(ctx: Context) -> list:
+    """``(label, Config, kappa)``: every linear case on the straight path, each configured N on the arc."""
+    cases = linear_cases(ctx.cfgs)
+    return ([(label, cfg, 0.0) for label, cfg in cases]
+            + [(label, cfg, s * KAPPA_ARC) for label, cfg in cases if label != CARRIED_OVER_LABEL for s in (1.0, -1.0)])
 
-            c = crosscheck(cfg, lin_).to_dict()
-        except ConfigError as e:  # e.g. no steady turn at this curvature for a user configuration
-            skipped.append(f"{label}: {e}")
+
+def _steps_text(steps: int | None, dt: float) -> str:
+    """A number of Euler steps with its duration (``> 400`` when no limit was found)."""
+    return "> 400" if steps is None else f"{steps} ({steps * dt:.3g} s)"
+
+
+#: Caption of the margins table: what each column means, and why a gain margin below 1 is a lower margin.
+MARGINS_CAPTION = (
+    f"Margins per linearisation (kappa = 0: straight path; ±1/{C_RADIUS_M:g} 1/m: the circular arc, both "
+    "directions). Reversing, the chain is open-loop unstable (jackknife modes), so the loop is only conditionally "
+    "stable: a gain margin below 1 is a LOWER gain margin, the factor to which the steering gain may drop before the "
+    "loop goes unstable. Gain margins are python-control's, one per phase crossover; with several, the exact gain "
+    "interval tells which one bounds the loop around its nominal gain. Delay margin: smallest phase margin / "
+    "crossover frequency. Gain interval: the factors k on the steering command for which A_ol + k B K is Hurwitz "
+    "(CT), or for which the Euler map I + dt (A_ol + k B K) that the simulator runs has spectral radius < 1 (exact, "
+    f"scanned over {GAIN_SCAN[0]:g} … {GAIN_SCAN[1]:g}). Destabilising delay: the fewest whole Euler steps of input "
+    "delay that make the discrete loop unstable. Stability margin: min |1 + L(jw)|. A loop that is unstable at "
+    "nominal gain has no margins.")
+
+
+def _margins(ctx: Context) -> Section:
+    """One margins table over the linear cases, then the nonlinear cross-check of its gain and delay limits."""
+
+    from analysis.linear.crosscheck import crosscheck
+    from analysis.linear.margins import margins
+
+    sec = Section("margins", "Margins")
+    sec.text("The loop broken at the steering input, L(s) = -K (sI - A_ol)^-1 B with negative unit feedback, for "
+             "the linearisations of the previous section; then the same gain and delay limits found with the "
+             "nonlinear simulator.")
+    rows, data, stable = [], {}, []
+    for label, cfg, k in _margin_cases(ctx):
+        lin = _lin(ctx, label, cfg, k)
+        if lin is None:
             continue
-        cross[label] = c
-        rows.append([label, fmt(c["gain_interval_linear_dt"], 4), fmt(c["gain_interval_sim"], 4),
-                     str(c["delay_steps_linear"]), str(c["delay_steps_sim"])])
+        m = margins(lin)
+        d = data[case_key(label, k)] = m.to_dict()
+        if not m.nominal_stable:
+            rows.append([label, fmt(k, 4), "NO", *["-"] * 7])
+            continue
+        stable.append((label, cfg, k, lin, m))
+        rows.append([label, fmt(k, 4), "yes", fmt(d["gain_margins"], 4),
+                     ", ".join(f"{p:.4g} at {w:.4g}"
+                               for p, w in zip(d["phase_margins_deg"], d["gain_crossovers_rad_s"])),
+                     fmt(d["delay_margin_s"], 4), interval_text(*d["gain_interval"]),
+                     interval_text(*d["gain_interval_dt"]), _steps_text(d["delay_steps_dt"], m.dt),
+                     fmt(d["stability_margin"], 4)])
+    sec.table(["case", "kappa [1/m]", "nominal stable", "gain margins", "phase margin [deg] at crossover [rad/s]",
+               "delay margin [s]", "gain interval (CT)", "gain interval (Euler)", "destabilising delay (Euler) [steps]",
+               "stability margin"], rows,
+              MARGINS_CAPTION + _skipped_text(ctx))
+    rows, cross, skipped = [], {}, []
+    for label, cfg, k, lin, m in stable:
+        try:
+            c = crosscheck(cfg, lin, m).to_dict()
+        except ConfigError as e:  # e.g. the simulator finds no steady turn at this curvature for a user configuration
+            skipped.append(f"{case_key(label, k)}: {e}")
+            continue
+        cross[case_key(label, k)] = c
+        lo, hi = c["gain_interval_sim"]
+        rows.append([label, fmt(k, 4), interval_text(*c["gain_interval_linear_dt"]), f"{fmt(lo, 4)} … {fmt(hi, 4)}",
+                     str(c["delay_steps_linear"]), fmt(c["delay_steps_sim"]),
+                     "; ".join(n for n in c["gain_notes"] if n)])
     if rows:
-        sec.table(["case", "gain interval (Euler linear)", "gain interval (nonlinear simulation)",
-                   "delay limit [steps] (linear)", "delay limit [steps] (simulation)"], rows,
-                  "analysis.linear.crosscheck.crosscheck: the nonlinear simulator with the steering command scaled, or delayed "
-                  "by whole steps, bisected until a 10 um offset grows (240 s; on the curves from the simulator's own "
-                  "steady turn, interpolated reference pose, differential signals: docs/linearization.md). "
-                  "'-' = no limit found or not determined (see gain_notes in report.json: where the verdict is "
-                  "not monotone in the gain the limit is left open)." + ("" if not skipped else
-                                                                         " Skipped: " + "; ".join(skipped)))
-    sec.data["crosscheck"] = cross
+        sec.table(["case", "kappa [1/m]", "gain interval (Euler, linear)", "gain interval (nonlinear simulation)",
+                   "destabilising delay [steps] (linear)", "destabilising delay [steps] (simulation)",
+                   "simulation notes"], rows,
+                  "The nonlinear simulator (with the Eq. (28) steering limits) with the steering command scaled by k, "
+                  "or delayed by whole steps, bisected until a 10 um offset grows over 240 s; on the arc the runs "
+                  "start from the simulator's own steady turn with the interpolated reference pose and use the "
+                  "differences to the unperturbed run. '-' = no limit found or not determined: where the verdict is "
+                  "not monotone in the gain (the rate limit acts) the limit is left open."
+                  + ("" if not skipped else " Skipped: " + "; ".join(skipped)))
+    sec.data = dict(margins=data, crosscheck=cross)
     return sec
 
 
@@ -394,10 +421,12 @@ def _offset_run(ctx: Context):
 
 
 def _bounds(ctx: Context) -> Section:
+    """Eq. (20)-(22) and (26) on every BS-RVH trajectory, plus the lateral-offset probe."""
+
     from analysis.bounds.trajectory import trajectory_bounds
 
     sec = Section("bounds", "Ultimate bounds and saturation")
-    sec.text("Eq. (20)-(22) and (26) measured on every BS-RVH trajectory (analysis.bounds.trajectory.trajectory_bounds): the "
+    sec.text("Eq. (20)-(22) and (26) measured on every BS-RVH trajectory: the "
              "Eq. (20) residual, whether the windowed form of Eq. (22), |e| <= a|e(k-W)| + (1 - a) wbar / K, holds "
              "at every step, its tightness max |e| / bound, and the saturation residual d_sat (Eq. 26). The last "
              f"rows are a probe: the straight path started {OFFSET_M} m to the side (whole chain shifted).")
@@ -425,44 +454,50 @@ def _bounds(ctx: Context) -> Section:
                "max wbar [rad/s]", "max |d_sat| [rad/s]", "saturated steps"], rows)
     for label, name in (("circular N=2", "bounds_circular_N2.png"), (f"straight +{OFFSET_M} m N=2", "bounds_offset_N2.png")):
         if label in reports:
-            sec.figure(ctx.fig(reports[label].plot(), name), f"{label}: |e_psi_i| against wbar_i / K_psi_i "
-                       "(BoundsReport.plot)")
+            sec.figure(ctx.fig(reports[label].plot(), name), f"{label}: hitch-angle errors |e_psi_i| against "
+                       "the windowed ultimate bounds wbar_i / K_psi_i, per stage.")
     if off is not None:
-        sec.figure(ctx.fig(off.plot(), "offset_run_N2.png"), f"straight path from a {OFFSET_M} m lateral offset "
-                   "(SimResult.plot)")
+        sec.figure(ctx.fig(off.plot(), "offset_run_N2.png"), f"BS-RVH, N = 2, on the straight path from a "
+                   f"{OFFSET_M} m lateral offset: trajectories over the path, hitch angles and steering.")
     sec.data = dict(runs=data)
     return sec
 
 
+#: Equilibria of the region-of-attraction runs per N (the report runs N = 2 and N = 3 only).
+ROA_CASES = {2: ("straight", "curvature"), 3: ("straight",)}
+
+
 def _roa_results(ctx: Context) -> dict:
-    roa = optional_module("analysis.roa.estimate")
+    """``{(N, equilibrium): ROAResult}``; the N = 3 run comes from the worker when there is one."""
     out = {}
-    if roa is None:
-        return out
-    s = ROA_SETTINGS
-    if 2 in ctx.cfgs:
-        for eq in ("straight", "curvature"):
-            ctx.progress(f"roa N=2 {eq}")
-            out[(2, eq)] = roa.estimate_roa(ctx.cfgs[2], eq, grid=s["grid"], samples=s["samples"], seed=s["seed"],
-                                            progress=False, starts=s["starts"], verify_samples=s["verify_samples"])
-    if 3 in ctx.cfgs and ctx.worker is not None:
-        ctx.progress("waiting for the N = 3 worker")
-        out[(3, "straight")] = ctx.worker.result()["roa"]["straight"]
+    for n, eqs in ROA_CASES.items():
+        if n not in ctx.cfgs:
+            continue
+        if n == 3 and ctx.worker is not None:
+            ctx.progress("waiting for the N = 3 worker")
+            out[(3, "straight")] = ctx.worker.result()["roa"]["straight"]
+            continue
+        for eq in eqs:
+            ctx.progress(f"roa N={n} {eq}")
+            out[(n, eq)] = estimate_roa(ctx.cfgs[n], eq)
     return out
 
 
 def _roa(ctx: Context) -> Section:
+    """Lyapunov estimate of the region of attraction against sampled simulations."""
     title = "Region of attraction"
     res = _roa_results(ctx)
     if not res:
-        return unavailable("roa", title, "analysis.roa.estimate")
+        return omitted("roa", title, f"The report estimates the region of attraction for N = "
+                       f"{' and '.join(map(str, ROA_CASES))} only; run `bsrvh roa` for N = "
+                       f"{', '.join(map(str, sorted(ctx.cfgs)))}.")
     ctx.results["roa"] = res
     sec = Section("roa", title)
     sec.text("Lyapunov inner estimate {V <= c} (quadratic V from the linearisation; c from a CasADi/IPOPT "
              "multi-start NLP on the saturated loop, verified by sampling) against batched simulations from sampled "
-             f"initial states (analysis.roa.estimate.estimate_roa; report settings {ROA_SETTINGS}; `bsrvh roa` uses more). "
-             "Extents are along each axis from the equilibrium: e_y shifts the chain sideways, e_theta rotates it "
-             "about the last axle, psi_i bends joint i.")
+             f"initial states (report settings {ROA_SETTINGS}; `bsrvh roa` uses more). Extents are along each axis "
+             "from the equilibrium: e_y shifts the chain sideways, e_theta rotates it about the last axle, psi_i "
+             "bends joint i.")
     rows, data = [], {}
     for (n, eq), r in sorted(res.items()):
         d = r.to_dict()
@@ -479,7 +514,7 @@ def _roa(ctx: Context) -> Section:
             i, j = sl["axes"]
             sec.figure(ctx.fig(fig, f"roa_N{n}_{eq}_{r.names[i]}_{r.names[j]}.png"),
                        f"N = {n}, {eq}: simulated basin on the ({r.names[i]}, {r.names[j]}) slice with the Lyapunov "
-                       "estimate (solid) and its saturation-free level (dashed) (ROAResult.plot)")
+                       "estimate (solid) and its saturation-free level (dashed).")
     sec.table(["N", "equilibrium", "level c", "e_y [mm] cert / sim", "e_theta [mrad] cert / sim",
                "psi_1..psi_N [mrad] cert / sim", "sampled: conv / jk / timeout", "inside estimate, failures",
                "eigenvalues at x* [1/s]"], rows)
@@ -488,13 +523,11 @@ def _roa(ctx: Context) -> Section:
 
 
 def _casadi(ctx: Context) -> Section:
-    title = "CasADi validation"
+    """CasADi twin of the loop: Jacobians against sympy, CVODES against the Euler loop."""
     val = _validate_results(ctx)
-    if not val:
-        return unavailable("casadi", title, "analysis.roa.casadi_check")
-    sec = Section("casadi", title)
-    sec.text("analysis.roa.casadi_check.validate: the closed-loop vector field built in CasADi from the same "
-             "derivation; its AD Jacobians against sympy's at the equilibria; CVODES (tol 1e-12) against the "
+    sec = Section("casadi", "CasADi validation")
+    sec.text("The closed-loop vector field built in CasADi from the same derivation; its AD Jacobians against "
+             "sympy's at the equilibria; CVODES (tol 1e-12) against the "
              "explicit-Euler reference loop for shrinking dt (first order expected).")
     rows, data = [], {}
     for n, v in sorted(val.items()):
@@ -503,8 +536,8 @@ def _casadi(ctx: Context) -> Section:
         conv = [[fmt(r["dt"]), f"{r['diff']:.3e}", fmt(r["ratio"], 4), fmt(r["order"], 4)] for r in v.convergence]
         sec.table(["dt [s]", "|x_Euler - x_CVODES|_inf", "ratio", "order"], conv,
                   f"N = {n}: convergence at kappa = {v.kappa:.4g} 1/m over {v.horizon_s:g} s")
-        sec.figure(ctx.fig(v.plot(None), f"casadi_convergence_N{n}.png"), f"N = {n}: Euler vs CVODES "
-                   "(ValidationResult.plot)")
+        sec.figure(ctx.fig(v.plot(None), f"casadi_convergence_N{n}.png"), f"N = {n}: distance between the "
+                   "explicit-Euler loop and CVODES against the step dt (log-log, slope-1 guide).")
         data[str(n)] = v.to_dict()
     sec.table(["N", "Jacobian AD vs sympy, max |diff|", "rootfinder vs closed form", "observed order"], rows)
     sec.data = data
