@@ -47,7 +47,7 @@ def run(args) -> int:
     missing = [s.key for s in rep.sections if not s.available]
     for p in paths:
         print(p)
-    print(f"sections: {len(live)} available" + (f", not available in this build: {', '.join(missing)}" if missing else ""))
+    print(f"sections: {len(live)} available" + (f", omitted (nothing to show): {', '.join(missing)}" if missing else ""))
     print(f"wall time: {wall:.1f} s ({os.cpu_count()} CPUs)")
     sys.stdout.flush()
     return 0
