@@ -30,9 +30,10 @@ Move the sliders: the BS-RVH gains (Eqs. 15-17) and the tractor speed v0 update
 3. the margins with the loop broken at the steering input,
 4. a simulated response on the straight path from a small lateral offset.
 
-The linear analysis is `analysis.studies.tune.straight_linearization` / `linear_margins` (central differences
-of the compiled kinematics and law); the simulation is `analysis.sim.simulate.simulate`. Grids are kept
-small so that the notebook runs headless in CI in a few seconds."""),
+The linear analysis is the one compiled model, `analysis.model.closed_loop.ClosedLoop(cfg).with_gains(...).linearize()`
+(AD Jacobian about the straight-path equilibrium), with `analysis.linear.margins.margins` (python-control margins,
+exact continuous-time and Euler gain intervals, delay steps); the simulation is `analysis.sim.simulate.simulate`.
+Grids are kept small so that the notebook runs headless in CI in a few seconds."""),
     ("code", """import math
 
 import ipywidgets as widgets
@@ -42,39 +43,57 @@ from IPython.display import display
 
 from analysis.config.params import load_config
 from analysis.config.paths import builtin_path
+from analysis.linear.margins import margins
+from analysis.linear.stability import hurwitz_verdict
+from analysis.model.closed_loop import ClosedLoop
 from analysis.sim.simulate import default_initial_state, make_setup, simulate
-from analysis.studies.tune import linear_margins, straight_eigenvalues
 
 BASE = load_config()  # paper Table 1, Section 3.3 gains, N = 2
 PATH = builtin_path("straight", BASE.run.path_ds_m)
 OFFSET_M = 0.002  # lateral start offset of the simulated response (inside the basin, see region_of_attraction.ipynb)
 GRID = 9  # Hurwitz-map resolution per axis"""),
-    ("code", """def configure(K_ct, K_soft, K_head, K_psi1, K_psi2, v0):
-    \"\"\"The base configuration with the slider values.\"\"\"
-    return BASE.with_overrides({"bsrvh": {"K_ct": K_ct, "K_soft": K_soft, "K_head": K_head,
-                                          "K_psi": [K_psi1, K_psi2]}, "run": {"v0_m_s": v0}})
+    ("code", """def model_at(K_ct, K_soft, K_head, K_psi1, K_psi2, v0):
+    \"\"\"The closed-loop model of the base configuration at speed v0 with the slider gains.\"\"\"
+    cfg = BASE.with_overrides({"run": {"v0_m_s": v0}})
+    return ClosedLoop(cfg).with_gains(K_ct=K_ct, K_soft=K_soft, K_head=K_head, K_psi1=K_psi1, K_psi2=K_psi2)
 
 
-def hurwitz_map(cfg, heads, cts):
-    \"\"\"max Re(lambda) over a (K_head, K_ct) grid, the other gains from cfg.\"\"\"
+def hurwitz_map(model, heads, cts):
+    \"\"\"max Re(lambda) over a (K_head, K_ct) grid, the other gains from the model.\"\"\"
     out = np.empty((len(cts), len(heads)))
     for a, kc in enumerate(cts):
         for b, kh in enumerate(heads):
-            c = cfg.with_overrides({"bsrvh": {"K_ct": float(kc), "K_head": float(kh)}})
-            out[a, b] = straight_eigenvalues(c).real.max()
+            out[a, b] = model.with_gains(K_ct=float(kc), K_head=float(kh)).linearize().eigenvalues_ct.real.max()
     return out
 
 
+def num(x, spec=".4g"):
+    \"\"\"A margin value, or "n/a" where python-control or the scan gives none.\"\"\"
+    return "n/a" if x is None else format(x, spec)
+
+
+def fmt_interval(iv):
+    return "[" + ", ".join("beyond the scan" if k is None else num(k) for k in iv) + "]"
+
+
 def analyse(K_ct=1.0, K_soft=0.5, K_head=1.0, K_psi1=2.0, K_psi2=1.0, v0=-0.4):
-    cfg = configure(K_ct, K_soft, K_head, K_psi1, K_psi2, v0)
-    m = linear_margins(cfg)
-    ev = np.array([complex(*p) for p in m["eigenvalues"]])
+    model = model_at(K_ct, K_soft, K_head, K_psi1, K_psi2, v0)
+    lin = model.linearize()
+    m = margins(lin)
+    ev = lin.eigenvalues_ct
+    verdict, max_re = hurwitz_verdict(ev)
     print("eigenvalues [1/s]:", ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in ev))
-    print(f"Hurwitz: {ev.real.max() < 0}; decay rate {m['decay_rate']:.4f} 1/s; min damping {m['min_damping']:.4f}")
-    print(f"loop-gain interval {m['gain_margin_interval']}; phase margin {m['phase_margin_deg']} deg")
+    print(f"Hurwitz: {verdict}; decay rate {-max_re:.4f} 1/s; min damping {min(d['damping'] for d in lin.modes):.4f}")
+    if not m.nominal_stable:
+        print("margins: none (the nominal loop is not Hurwitz)")
+    else:
+        print(f"loop-gain interval {fmt_interval(m.gain_interval)} (Euler at dt = {m.dt:g} s: "
+              f"{fmt_interval(m.gain_interval_dt)}); phase margin {num(m.phase_margin_deg, '.1f')} deg; "
+              f"delay margin {num(m.delay_margin_s, '.3g')} s ({num(m.delay_steps_dt, 'd')} Euler steps)")
     heads = np.geomspace(0.1, 5.0, GRID)
     cts = np.geomspace(0.1, 5.0, GRID)
-    hm = hurwitz_map(cfg, heads, cts)
+    hm = hurwitz_map(model, heads, cts)
+    cfg = model.cfg
     setup = make_setup(cfg, PATH)
     s0 = default_initial_state(setup)
     s0[:2] += OFFSET_M * np.array([-math.sin(PATH.theta[0]), math.cos(PATH.theta[0])])
@@ -95,7 +114,7 @@ def analyse(K_ct=1.0, K_soft=0.5, K_head=1.0, K_psi1=2.0, K_psi2=1.0, v0=-0.4):
     ax[2].legend()
     fig.tight_layout()
     plt.show()
-    return m"""),
+    return lin, m"""),
     ("md", "The sliders (with a live kernel every change re-runs `analyse`):"),
     ("code", """sliders = dict(
     K_ct=widgets.FloatLogSlider(value=1.0, base=10, min=-1, max=0.7, step=0.05, description="K_ct"),
@@ -108,8 +127,8 @@ def analyse(K_ct=1.0, K_soft=0.5, K_head=1.0, K_psi1=2.0, K_psi2=1.0, v0=-0.4):
 out = widgets.interactive_output(analyse, sliders)
 display(widgets.VBox([widgets.HBox(list(sliders.values())[:3]), widgets.HBox(list(sliders.values())[3:]), out]))"""),
     ("md", "The same analysis at the paper's gains, as a static cell (so that a headless run shows it too):"),
-    ("code", """m = analyse()
-assert m["eigenvalues"], "no eigenvalues"
+    ("code", """lin, m = analyse()
+assert lin.hurwitz and m.nominal_stable, "the paper's N = 2 gains are Hurwitz on the straight path"
 """),
 ]
 

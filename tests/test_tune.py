@@ -1,4 +1,4 @@
-"""Gain tuner and Dask sweeps (issue 8): reproducibility, TOML round trip, linear filter, cluster, bad input."""
+"""Gain tuner and Dask sweeps: reproducibility, TOML round trip, linear filter, cluster, bad input."""
 
 from __future__ import annotations
 
@@ -14,8 +14,10 @@ from analysis.studies.paper import TABLE3
 from analysis.config.params import load_config
 from analysis.errors import ConfigError
 from analysis.config.paths import BUILTIN_PATHS
+from analysis.linear.margins import margins
+from analysis.model.closed_loop import ClosedLoop
 from analysis.studies.sweep import dask_client, evaluate_gains, gain_grid, sweep
-from analysis.studies.tune import linear_margins, straight_eigenvalues, straight_linearization, tune
+from analysis.studies.tune import StraightPathFilter, tune
 
 #: A small box around the feasible region found for N = 3 (docs/three_trailers.md), to keep tests short.
 SMALL_BOX = {"K_ct": (0.1, 1.0), "K_soft": (0.05, 0.5), "K_head": (0.1, 0.4), "K_psi1": (1.0, 4.0),
@@ -32,40 +34,57 @@ def _cli(*argv):
 # --- linear filter ------------------------------------------------------------------------------
 
 
+def _carried_over_n3():
+    from importlib import resources
+
+    return load_config(str(resources.files("analysis.config.data").joinpath("carried_over_n3.toml")))
+
+
 def test_n2_paper_gains_eigenvalues_match_lead_measurement(cfg2):
-    lam = sorted(straight_eigenvalues(cfg2), key=lambda z: (z.real, z.imag))
+    lam = np.sort_complex(StraightPathFilter(cfg2)(None))
     want = [-0.894 - 0.113j, -0.894 + 0.113j, -0.026 - 1.046j, -0.026 + 1.046j]
     assert np.allclose(lam, want, atol=2e-3)
 
 
-def test_linearization_is_consistent(cfg3):
-    lin = straight_linearization(cfg3)
-    assert lin["J"].shape == (5, 5)
-    closed = lin["A"] + np.outer(lin["B"], lin["K"])
-    assert np.abs(closed - lin["J"]).max() <= 1e-5 * np.abs(lin["J"]).max()
+@pytest.mark.parametrize("N", [2, 3])
+def test_filter_is_the_models_linearization(N):
+    """The parameter-vector shortcut gives the eigenvalues of ``with_gains(...).linearize()`` (one model per row)."""
+    cfg = load_config(trailers=N)
+    filt = StraightPathFilter(cfg)
+    model = ClosedLoop(cfg)
+    rng = np.random.default_rng(N)
+    for row in np.exp(rng.uniform(np.log(0.1), np.log(3.0), (3, N + 3))):
+        lin = model.with_gains(**dict(zip(model.gain_names, row))).linearize()
+        assert np.array_equal(filt.jacobian(row), lin.A)
+        assert np.allclose(np.sort_complex(filt(row)), lin.eigenvalues_ct, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(filt.linearization(row).A, lin.A)
+    assert np.array_equal(filt.jacobian(None), model.linearize().A)  # None: the configuration's gains
 
 
 def test_filter_rejects_carried_over_n3_gains():
     """K_psi = [2, 1, 1] at N = 3: an unstable pair on the straight path (and it jackknifes there)."""
-    from importlib import resources
-
-    carried = load_config(str(resources.files("analysis.config.data").joinpath("carried_over_n3.toml")))
-    lam = straight_eigenvalues(carried)
+    filt = StraightPathFilter(_carried_over_n3())
+    lam = filt(None)
     assert lam.real.max() > 0.2
-    m = linear_margins(carried)
-    assert m["decay_rate"] < 0 and m["gain_margin_interval"] == [None, None]
+    m = margins(filt.linearization(None))
+    assert not m.nominal_stable and all(np.isnan(k) for k in m.gain_interval)
 
 
 def test_tune_rejects_when_nothing_passes_filter(cfg3):
     with pytest.raises(ConfigError, match="linear filter"):
-        tune(cfg3, budget=2, seed=0, eigenvalues=lambda c, g: np.array([1.0 + 0j]), progress=False)
+        tune(cfg3, budget=2, seed=0, eigenvalues=lambda g: np.array([1.0 + 0j]), progress=False)
 
 
 # --- search ---------------------------------------------------------------------------------------
 
 
-def test_same_seed_same_gains_and_toml_round_trip(cfg3, tmp_path):
-    a = tune(cfg3, budget=6, seed=3, bounds=SMALL_BOX, progress=False)
+@pytest.fixture(scope="module")
+def tuned3(cfg3):
+    return tune(cfg3, budget=6, seed=3, bounds=SMALL_BOX, progress=False)
+
+
+def test_same_seed_same_gains_and_toml_round_trip(cfg3, tuned3, tmp_path):
+    a = tuned3
     b = tune(cfg3, budget=6, seed=3, bounds=SMALL_BOX, progress=False)
     assert np.array_equal(a.gains, b.gains)
     assert a.metrics == b.metrics
@@ -78,7 +97,22 @@ def test_same_seed_same_gains_and_toml_round_trip(cfg3, tmp_path):
     assert cfg.vehicle == cfg3.vehicle and cfg.run == cfg3.run and cfg.limits == cfg3.limits
     d = json.loads(json.dumps(a.to_dict(), allow_nan=False))
     assert set(d["metrics"]) == set(BUILTIN_PATHS) and d["settings"]["seed"] == 3
-    assert max(np.array(d["margins"]["eigenvalues"])[:, 0]) <= -0.02  # the filter's margin
+    assert d["settings"]["linear_filter"] == "StraightPathFilter"
+    assert max(np.array(d["linear"]["eigenvalues"])[:, 0]) <= -0.02  # the filter's margin
+    assert d["linear"]["verdict"] == "stable" and d["margins"]["nominal_stable"]
+
+
+def test_tuned_margins_are_those_of_the_model(cfg3, tuned3):
+    """The reported linearisation and margins are the model's at the chosen gains (printed by the CLI)."""
+    from analysis.cli.commands.tune import _text
+
+    base = ClosedLoop(cfg3)
+    lin = base.with_gains(**dict(zip(base.gain_names, tuned3.gains))).linearize()
+    assert np.array_equal(tuned3.linearization.A, lin.A)
+    assert tuned3.margins == margins(lin)
+    assert tuned3.margins.gain_interval[0] < 1.0 and tuned3.margins.phase_margin_deg is not None
+    text = _text(tuned3)
+    assert text.count("steering loop-gain interval") == 2 and "phase margin" in text and "stable: decay rate" in text
 
 
 def test_gain_grid_order(cfg3):
@@ -168,12 +202,3 @@ def test_reproduce_has_table3_rows(tmp_path):
     for r in rows:
         assert r["paper"] == TABLE3[r["path"]] and len(r["psi_max_deg"]) == 3
     assert (tmp_path / "fig8_bsrvh_N3.png").stat().st_size > 10_000
-
-
-def test_linear_filter_is_issue4_linearisation_and_agrees_with_finite_differences(cfg2):
-    """The tuner's filter uses the sympy linearisation; a central-difference Jacobian agrees (1e-5 1/s)."""
-    from analysis.studies.tune import closed_loop_eigenvalues, straight_eigenvalues
-
-    a = np.sort_complex(closed_loop_eigenvalues(cfg2))
-    b = np.sort_complex(straight_eigenvalues(cfg2))
-    assert np.max(np.abs(a - b)) < 1e-5

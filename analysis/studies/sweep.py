@@ -39,31 +39,16 @@ from analysis.config.params import Config
 
 from analysis.errors import ConfigError
 from analysis.config.paths import BUILTIN_PATHS, ReferencePath, builtin_path
+from analysis.model.gains import gain_names, gains_to_overrides  # re-exported: the one gain-name map
 
-__all__ = ["GainEvaluation", "dask_client", "evaluate_gains", "gain_grid", "gain_names", "sweep", "sweep_grid"]
+__all__ = ["GainEvaluation", "dask_client", "evaluate_gains", "gain_grid", "gain_names", "gains_to_overrides", "sweep",
+           "sweep_grid"]
 
 #: Seconds to wait for an existing scheduler (``--dask ADDRESS``) before giving up.
 CONNECT_TIMEOUT_S = 10.0
 
 #: Worker-side numba threads when a task runs on a Dask worker (the worker processes are the parallelism).
 WORKER_NUMBA_THREADS = 1
-
-
-def gain_names(N: int) -> list[str]:
-    """Column names of a BS-RVH gain row for ``N`` trailers.
-
-    Examples
-    --------
-    >>> gain_names(3)
-    ['K_ct', 'K_soft', 'K_head', 'K_psi1', 'K_psi2', 'K_psi3']
-    """
-    return ["K_ct", "K_soft", "K_head", *[f"K_psi{i}" for i in range(1, N + 1)]]
-
-
-def gains_to_overrides(row: Sequence[float]) -> dict:
-    """``Config.with_overrides`` argument for one gain row (floats, 1/s and m/s)."""
-    r = [float(x) for x in row]
-    return {"bsrvh": {"K_ct": r[0], "K_soft": r[1], "K_head": r[2], "K_psi": r[3:]}}
 
 
 def gain_grid(cfg: Config, **axes: Sequence[float]) -> np.ndarray:

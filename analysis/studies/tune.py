@@ -4,9 +4,10 @@ Method (``docs/three_trailers.md`` has the measurements):
 
 1. **Space.** ``K_ct`` (1/s), ``K_soft`` (m/s), ``K_head`` (1/s), ``K_psi1..K_psiN`` (1/s), searched in
    log-space within :data:`DEFAULT_BOUNDS` (or the caller's bounds).
-2. **Cheap filter.** The closed loop linearised about the straight-path equilibrium (central finite
-   differences of the compiled kinematics and :func:`analysis.model.controllers.bsrvh.bsrvh_law`, error
-   state ``(y_0, theta_0..theta_N)``, ``N + 2`` eigenvalues) must be Hurwitz with a margin:
+2. **Cheap filter.** The closed loop of the one model (:class:`analysis.model.closed_loop.ClosedLoop`)
+   linearised about the straight-path equilibrium (its AD Jacobian, error state
+   ``(e_y, e_theta, psi_N..psi_1)``, ``N + 2`` eigenvalues; :class:`StraightPathFilter`) must be
+   Hurwitz with a margin: :func:`analysis.linear.stability.hurwitz_verdict` says ``"stable"`` and
    ``max Re lambda <= -sigma``. The filter is pluggable (``eigenvalues=``).
 3. **Global stage.** A Latin-hypercube sample in log-space, redrawn until ``ceil(global_fraction *
    budget)`` points pass the filter; each is simulated on every path (:func:`analysis.studies.sweep.sweep`).
@@ -18,7 +19,8 @@ Method (``docs/three_trailers.md`` has the measurements):
    max ``|psi_i|`` over every path and trailer wins.
 6. **Output.** The winner rounded to 3 significant digits (re-simulated; kept if it passes the
    filter, fails no more paths and its RMSE stays within ``rmse_tol``), written as a full TOML
-   configuration.
+   configuration; the start and the chosen gains come with their straight-path linearisation and
+   its margins (:func:`analysis.linear.margins.margins`).
 
 ``budget`` counts simulated gain sets (each on every path); filter evaluations are not counted.
 Everything random comes from ``numpy.random.default_rng(seed)`` on the client, and results are
@@ -27,7 +29,7 @@ placed by row, so the same seed gives the same gains whatever the cluster.
 Examples
 --------
 >>> from analysis.config.params import load_config
->>> lam = straight_eigenvalues(load_config(), None)
+>>> lam = StraightPathFilter(load_config())(None)
 >>> [round(float(x), 3) for x in sorted(lam.real)]
 [-0.894, -0.894, -0.026, -0.026]
 """
@@ -42,162 +44,75 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from analysis.config.params import Config
-
-from analysis.errors import ConfigError
 from analysis.config.paths import BUILTIN_PATHS
-from analysis.studies.sweep import GainEvaluation, dask_client, gain_names, gains_to_overrides, sweep
+from analysis.errors import ConfigError
+from analysis.linear.linearize import Linearization
+from analysis.linear.margins import Margins, margins
+from analysis.linear.stability import hurwitz_verdict
+from analysis.model.closed_loop import ClosedLoop
+from analysis.model.gains import gain_names, gain_vector, gains_to_overrides
+from analysis.studies.sweep import GainEvaluation, dask_client, sweep
 
-__all__ = ["DEFAULT_BOUNDS", "TuneResult", "closed_loop_eigenvalues", "linear_margins", "rank", "score",
-           "straight_eigenvalues", "straight_linearization", "tune"]
+__all__ = ["DEFAULT_BOUNDS", "StraightPathFilter", "TuneResult", "linear_summary", "rank", "score", "tune"]
 
 #: Default search box per gain (lo, hi); K_psi entries apply to every trailer. Units 1/s, K_soft m/s.
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {"K_ct": (0.05, 5.0), "K_soft": (0.05, 5.0),
                                                   "K_head": (0.05, 5.0), "K_psi": (0.1, 10.0)}
 
-EigenFn = Callable[[Config, np.ndarray | None], np.ndarray]
+#: A linear filter: gain row in :func:`~analysis.model.gains.gain_names` order -> CT eigenvalues (1/s).
+EigenFn = Callable[[np.ndarray], np.ndarray]
 
 
 # --------------------------------------------------------------------------- linear filter
 
 
-def _vectors(cfg: Config):
-    import math as m
+class StraightPathFilter:
+    """The default linear filter: straight-path closed-loop eigenvalues (1/s) of one model, per gain row.
 
-    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=np.float64)
-    spm = np.array([0.0, *np.sin(np.radians(cfg.limits.psi_cmd_max_deg))])
-    return L, spm, m.tan(m.radians(cfg.limits.delta_max_deg))
+    One :class:`~analysis.model.closed_loop.ClosedLoop` is built per instance (one per tuner run).
+    The model's numeric parameters are an input of its compiled CasADi functions, so a gain row only
+    replaces the gain entries of the parameter vector and a candidate costs one evaluation of the AD
+    Jacobian (~0.1 ms), not a model (:meth:`ClosedLoop.with_gains` binds new functions, ~2 ms).
+    The straight-path equilibrium is the origin whatever the gains. The result equals
+    ``model.with_gains(...).linearize().eigenvalues_ct`` (tests/test_tune.py).
 
-
-def _rates(q: np.ndarray, delta: float | None, cp: np.ndarray, cfg: Config) -> tuple[np.ndarray, float]:
-    """``(y_0', theta_0'..theta_N')`` on the straight path along +x and the steering used (rad).
-
-    ``q = (y_0, theta_0..theta_N)``; ``x_0`` drops out (translation along the path). ``delta=None``
-    closes the loop with the BS-RVH command (its saturations are inactive near the equilibrium).
+    Parameters
+    ----------
+    model : ClosedLoop or Config
+        The loop (a configuration builds its default model); its gains are the default row.
     """
-    from analysis.model.controllers.bsrvh import bsrvh_law
-    from analysis.model.kernel import chain_geometry, heading_rates
 
-    L, spm, tdm = _vectors(cfg)
-    n = L.shape[0] - 1
-    v0 = cfg.run.v0_m_s
-    state = np.concatenate([[0.0], q])
-    pos, vel, trig = np.empty((n + 1, 2)), np.empty(n + 1), np.empty((n + 1, 2))
-    chain_geometry(state, L, v0, pos, vel, trig)
-    if delta is None:
-        # reference point: the projection of the last axle on the line y = 0, tangent heading 0
-        delta = bsrvh_law(cp, state, pos, vel, pos[n, 0], 0.0, 0.0, v0, L, bool(cfg.run.reverse), spm, tdm,
-                          np.zeros(3), np.zeros((5, n + 1)))
-    out = np.empty(n + 1)
-    heading_rates(L, v0, float(delta), vel, trig, out)
-    return np.concatenate([[v0 * trig[0, 1]], out]), float(delta)
+    def __init__(self, model: ClosedLoop | Config):
+        self.model = model if isinstance(model, ClosedLoop) else ClosedLoop(model)
+        self._slots = np.array([self.model.sym.param_names.index(k) for k in self.model.gain_names])
+        self._x0 = np.asarray(self.model.equilibrium(0.0).x, dtype=np.float64)
 
+    def parameters(self, row: np.ndarray | None = None) -> np.ndarray:
+        """The model's parameter vector with the gains of ``row`` (``None``: the model's own gains)."""
+        p = self.model.p.copy()
+        if row is not None:
+            p[self._slots] = np.asarray(row, dtype=np.float64)
+        return p
 
-def straight_linearization(cfg: Config, cparams: np.ndarray | None = None, h: float = 1e-8) -> dict:
-    """Jacobians about the straight-path equilibrium, by central differences (step ``h`` m / rad).
+    def jacobian(self, row: np.ndarray | None = None) -> np.ndarray:
+        """Saturation-free closed-loop Jacobian at the straight-path equilibrium, (n, n), for gain ``row``."""
+        # the compiled (x, kappa, p) -> df_free/dx of the model, parameters as an input: no rebuild per row
+        return self.model.jacobian_batch(self._x0, 0.0, self.parameters(row))[0]
 
-    The step is small because the cascade is high-gain: at N = 3 and v0 = -0.25 m/s the steering
-    row reaches ~1e4 rad/rad, so the truncation error ``h^2 G^3`` of a 1e-6 step already moves the
-    eigenvalues by 1e-3 (1e-8: below 1e-6; tests/test_tune.py checks ``A + B K = J``).
+    def __call__(self, row: np.ndarray | None = None) -> np.ndarray:
+        return np.linalg.eigvals(self.jacobian(row))
 
-    Returns
-    -------
-    dict
-        ``A`` open loop (steering as input), ``B`` steering input column, ``K`` the BS-RVH row
-        ``d delta_cmd / d q`` and ``J`` the closed loop, all for ``q = (y_0, theta_0..theta_N)``.
-    """
-    from analysis.model.controllers.bsrvh import pack_bsrvh
-
-    cp = pack_bsrvh(cfg) if cparams is None else np.asarray(cparams, dtype=np.float64)
-    n = cfg.N
-    th = math.pi if cfg.run.reverse else 0.0
-    q0 = np.array([0.0] + [th] * (n + 1))
-    m = n + 2
-    A, J, K = np.empty((m, m)), np.empty((m, m)), np.empty(m)
-    for k in range(m):
-        e = np.zeros(m)
-        e[k] = h
-        fp, dp = _rates(q0 + e, None, cp, cfg)
-        fm, dm = _rates(q0 - e, None, cp, cfg)
-        J[:, k] = (fp - fm) / (2 * h)
-        K[k] = (dp - dm) / (2 * h)
-        A[:, k] = (_rates(q0 + e, 0.0, cp, cfg)[0] - _rates(q0 - e, 0.0, cp, cfg)[0]) / (2 * h)
-    B = (_rates(q0, h, cp, cfg)[0] - _rates(q0, -h, cp, cfg)[0]) / (2 * h)
-    return dict(A=A, B=B, K=K, J=J)
+    def linearization(self, row: np.ndarray | None = None) -> Linearization:
+        """The full straight-path :class:`~analysis.linear.linearize.Linearization` at gain ``row`` (one model each)."""
+        m = self.model if row is None else self.model.with_gains(**dict(zip(self.model.gain_names, map(float, row))))
+        return m.linearize(0.0)
 
 
-def straight_eigenvalues(cfg: Config, cparams: np.ndarray | None = None) -> np.ndarray:
-    """Closed-loop eigenvalues (1/s) about the straight-path equilibrium (``N + 2`` of them)."""
-    return np.linalg.eigvals(straight_linearization(cfg, cparams)["J"])
-
-
-def _issue4_eigenvalues() -> EigenFn | None:
-    """The issue-4 linear analysis, if it has landed with a usable entry point (else ``None``)."""
-    try:
-        from analysis.linear.linearize import linearize
-    except ImportError:  # pragma: no cover - issue 4 has landed
-        return None
-
-    def eig(cfg: Config, cparams: np.ndarray | None = None) -> np.ndarray:
-        if cparams is not None:
-            cp = np.asarray(cparams, dtype=float)
-            cfg = cfg.with_overrides({"bsrvh": {"K_ct": float(cp[0]), "K_soft": float(cp[1]), "K_head": float(cp[2]),
-                                                "K_psi": [float(v) for v in cp[3:]]}})
-        return linearize(cfg, 0.0).eigenvalues_ct
-
-    return eig
-
-
-def closed_loop_eigenvalues(cfg: Config, cparams: np.ndarray | None = None) -> np.ndarray:
-    """Default linear filter: issue 4's analysis when available, else :func:`straight_eigenvalues`."""
-    fn = _issue4_eigenvalues()
-    return fn(cfg, cparams) if fn is not None else straight_eigenvalues(cfg, cparams)
-
-
-def linear_margins(cfg: Config, cparams: np.ndarray | None = None) -> dict:
-    """Stability margins of the straight-path loop broken at the steering input.
-
-    Returns a dict with ``eigenvalues`` ([re, im] pairs, 1/s), ``decay_rate`` ``-max Re lambda``
-    (1/s), ``min_damping`` (-), ``gain_margin_interval`` ``[k_lo, k_hi]``: the loop gain factors on
-    the steering command between which the closed loop stays Hurwitz (exact eigenvalue scan,
-    ``None`` end where unbounded up to 1e3 / down to 1e-3), and ``phase_margin_deg``,
-    ``gain_crossover_rad_s``, ``stability_margin`` (min |1 + L(jw)|) from python-control.
-    """
-    lin = straight_linearization(cfg, cparams)
-    A, B, K = lin["A"], lin["B"], lin["K"]
-    lam = np.linalg.eigvals(lin["J"])
-    wn = np.abs(lam)
-    zeta = np.where(wn > 1e-12, -lam.real / np.maximum(wn, 1e-300), 1.0)
-    stable = lambda k: np.max(np.linalg.eigvals(A + k * np.outer(B, K)).real) < 0  # noqa: E731
-
-    def edge(ks: np.ndarray) -> float | None:
-        """First loop-gain factor along ``ks`` (moving away from 1) where stability is lost, bisected."""
-        good = 1.0
-        for k in ks:
-            if not stable(k):
-                bad = k
-                for _ in range(40):  # bisection in log-space between the last stable and first unstable
-                    mid = math.sqrt(good * bad)
-                    good, bad = (mid, bad) if stable(mid) else (good, mid)
-                return math.sqrt(good * bad)
-            good = k
-        return None
-
-    ok = bool(stable(1.0))
-    gm = [edge(np.geomspace(1.0, 1e-3, 61)[1:]), edge(np.geomspace(1.0, 1e3, 61)[1:])] if ok else [None, None]
-    out = dict(eigenvalues=[[float(x.real), float(x.imag)] for x in sorted(lam, key=lambda z: (z.real, z.imag))],
-               decay_rate=float(-lam.real.max()), min_damping=float(zeta.min()), gain_margin_interval=gm,
-               phase_margin_deg=None, gain_crossover_rad_s=None, stability_margin=None)
-    try:
-        import control
-
-        sys = control.ss(A, B.reshape(-1, 1), -K.reshape(1, -1), 0.0)
-        _gm, pm, sm, _wpc, wgc, _wms = control.stability_margins(sys)
-        out.update(phase_margin_deg=float(pm) if np.isfinite(pm) else None,
-                   gain_crossover_rad_s=float(wgc) if np.isfinite(wgc) else None,
-                   stability_margin=float(sm) if np.isfinite(sm) else None)
-    except Exception:  # python-control missing or margins undefined: keep the exact eigenvalue results
-        pass
-    return out
+def linear_summary(lin: Linearization) -> dict:
+    """JSON-ready eigenvalues (``[re, im]`` pairs, 1/s), Hurwitz verdict, decay rate ``-max Re`` (1/s), min damping."""
+    verdict, mr = hurwitz_verdict(lin.eigenvalues_ct)
+    return dict(eigenvalues=[[float(z.real), float(z.imag)] for z in lin.eigenvalues_ct], verdict=verdict,
+                decay_rate=-mr, min_damping=float(min(m["damping"] for m in lin.modes)))
 
 
 # --------------------------------------------------------------------------- criterion
@@ -257,15 +172,18 @@ def _round_sig(x: np.ndarray, sig: int = 3) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class TuneResult:
-    """Outcome of :func:`tune`: the chosen gains, their metrics and linear margins, the baseline, the history."""
+    """Outcome of :func:`tune`: the chosen gains, their metrics, straight-path linearisation and margins, the
+    same for the start gains, and the search history."""
 
     cfg: Config
     gains: np.ndarray
     metrics: dict
-    margins: dict
+    linearization: Linearization
+    margins: Margins
     baseline_gains: np.ndarray
     baseline_metrics: dict
-    baseline_margins: dict
+    baseline_linearization: Linearization
+    baseline_margins: Margins
     history: GainEvaluation = field(repr=False)
     history_keys: np.ndarray = field(repr=False)
     settings: dict = field(default_factory=dict)
@@ -286,15 +204,17 @@ class TuneResult:
         worst = max((m["rmse_y_m"] for p, m in self.metrics.items() if p != "straight"), default=float("nan"))
         head = [f"# BS-RVH gains from `bsrvh tune` (seed {s.get('seed')}, budget {s.get('budget')}, N = {self.cfg.N}).",
                 f"# Every path completed: {self.completed_all}; max RMSE_y over curved paths {worst:.4f} m; "
-                f"straight-path decay rate {self.margins['decay_rate']:.4f} 1/s.", ""]
+                f"straight-path decay rate {linear_summary(self.linearization)['decay_rate']:.4f} 1/s.", ""]
         return "\n".join(head) + self.config().to_toml()
 
     def to_dict(self) -> dict:
         names = gain_names(self.cfg.N)
         return dict(trailers=self.cfg.N, gains=dict(zip(names, map(float, self.gains))), metrics=self.metrics,
-                    completed_all=self.completed_all, margins=self.margins,
+                    completed_all=self.completed_all, linear=linear_summary(self.linearization),
+                    margins=self.margins.to_dict(),
                     baseline=dict(gains=dict(zip(names, map(float, self.baseline_gains))),
-                                  metrics=self.baseline_metrics, margins=self.baseline_margins),
+                                  metrics=self.baseline_metrics, linear=linear_summary(self.baseline_linearization),
+                                  margins=self.baseline_margins.to_dict()),
                     settings=self.settings, filter=self.filter_stats, evaluated=int(self.history.cparams.shape[0]),
                     wall_time_s=self.wall_time_s)
 
@@ -315,9 +235,9 @@ class TuneResult:
         a.set_ylabel(f"{self.settings.get('rmse_stat', 'max')} RMSE_y, curved paths [m]")
         a.legend(fontsize=8)
         a.grid(True, alpha=0.3)
-        for m, lab, mk in ((self.baseline_margins, "start gains", "x"), (self.margins, "tuned", "o")):
-            ev = np.array(m["eigenvalues"])
-            b.plot(ev[:, 0], ev[:, 1], mk, label=lab)
+        for lin, lab, mk in ((self.baseline_linearization, "start gains", "x"), (self.linearization, "tuned", "o")):
+            ev = lin.eigenvalues_ct
+            b.plot(ev.real, ev.imag, mk, label=lab)
         b.axvline(0, color="k", lw=0.8)
         b.axvline(-self.settings.get("sigma", 0.0), color="r", lw=0.8, ls="--", label="-sigma")
         b.set_xlabel("Re lambda [1/s]")
@@ -350,7 +270,7 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
         ``{name: (lo, hi)}`` as :data:`DEFAULT_BOUNDS`; ``K_psi`` covers every trailer unless
         ``K_psi1``... are given.
     sigma : float
-        Required linear decay rate, 1/s: ``max Re lambda <= -sigma``.
+        Required linear decay rate, 1/s: ``max Re lambda <= -sigma`` (and a ``"stable"`` Hurwitz verdict).
     rmse_stat : {"max", "mean"}
         Aggregate of RMSE_y over the curved paths.
     rmse_tol : float
@@ -358,7 +278,7 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
     client : distributed.Client, optional
         Where to simulate; ``None`` runs in this process.
     eigenvalues : callable, optional
-        ``(cfg, cparams) -> eigenvalues``; default :func:`closed_loop_eigenvalues`.
+        ``gain row -> eigenvalues`` (1/s); default :class:`StraightPathFilter` of ``cfg`` (one model per run).
     progress : bool
         tqdm progress bar on stderr.
     """
@@ -370,18 +290,17 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
         raise ConfigError(f"sigma = {sigma!r}: must be a finite number >= 0 (1/s)")
     from tqdm import tqdm
 
-    from analysis.model.controllers.bsrvh import pack_bsrvh
-
     t0 = time.perf_counter()
-    eig = eigenvalues or closed_loop_eigenvalues
+    straight = StraightPathFilter(cfg)  # the one model of this run
+    eig = eigenvalues or straight
     box = _bounds_array(cfg.N, {**DEFAULT_BOUNDS, **(bounds or {})})
     rng = np.random.default_rng(seed)
     stats = dict(drawn=0, passed=0, sigma=sigma)
 
     def passes(row: np.ndarray) -> bool:
         stats["drawn"] += 1
-        lam = eig(cfg, row)
-        ok = bool(np.all(np.isfinite(lam)) and lam.real.max() <= -sigma)
+        verdict, max_re = hurwitz_verdict(eig(row))  # a NaN eigenvalue is "undetermined": rejected
+        ok = verdict == "stable" and max_re <= -sigma
         stats["passed"] += ok
         return ok
 
@@ -393,7 +312,7 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
         evals.append(ev)
         return ev
 
-    base = pack_bsrvh(cfg)
+    base = straight.model.gains
     base_ev = sweep(cfg, base[None, :], paths, client=client, progress=bar.update)
     n_global = min(budget, max(1, math.ceil(global_fraction * budget)))
     rows, tries = [], 0
@@ -445,10 +364,12 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
                     rmse_tol=rmse_tol, global_fraction=global_fraction, rounds=rounds, n_parents=n_parents,
                     bounds={n: [float(math.exp(box[0, k])), float(math.exp(box[1, k]))]
                             for k, n in enumerate(gain_names(cfg.N))},
-                    linear_filter=getattr(eig, "__name__", str(eig)))
-    return TuneResult(cfg=cfg, gains=np.asarray(best, dtype=np.float64), metrics=best_row,
-                      margins=linear_margins(cfg, best), baseline_gains=base, baseline_metrics=base_ev.row(0),
-                      baseline_margins=linear_margins(cfg, base), history=hist, history_keys=keys, settings=settings,
+                    linear_filter=getattr(eig, "__name__", type(eig).__name__))
+    best = np.asarray(best, dtype=np.float64)
+    lin, base_lin = straight.linearization(best), straight.linearization(None)
+    return TuneResult(cfg=cfg, gains=best, metrics=best_row, linearization=lin, margins=margins(lin),
+                      baseline_gains=base, baseline_metrics=base_ev.row(0), baseline_linearization=base_lin,
+                      baseline_margins=margins(base_lin), history=hist, history_keys=keys, settings=settings,
                       filter_stats=stats, wall_time_s=time.perf_counter() - t0)
 
 
@@ -458,12 +379,11 @@ def tune_on_cluster(cfg: Config, address: str | None = None, n_workers: int = 2,
 
     ``processes`` as in :func:`analysis.studies.sweep.dask_client` (default: threads when numba allows).
     """
-    from analysis.model.controllers.bsrvh import pack_bsrvh
     from analysis.studies.sweep import evaluate_gains
 
     if address not in (None, "local", "off"):
         with dask_client(address, n_workers=n_workers) as client:
             return tune(cfg, client=client, **kw)
-    evaluate_gains(cfg, pack_bsrvh(cfg)[None, :], ("straight",))  # loads the compiled code, starts numba's threads
+    evaluate_gains(cfg, gain_vector(cfg)[None, :], ("straight",))  # loads the compiled code, starts numba's threads
     with dask_client(address, n_workers=n_workers, processes=processes) as client:
         return tune(cfg, client=client, **kw)

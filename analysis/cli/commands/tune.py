@@ -43,22 +43,44 @@ def _check_out(path: str) -> None:
         raise ConfigError(f"--out {path}: not writable")
 
 
+def _interval(iv) -> str:
+    """A gain interval ``(k_lo, k_hi)`` of :class:`~analysis.linear.margins.Margins` (``None`` end: beyond the scan)."""
+    lo, hi = iv
+    return f"[{'< 1e-3' if lo is None else f'{lo:.4g}'}, {'> 1e3' if hi is None else f'{hi:.4g}'}]"
+
+
+def _margins_lines(lin, mar) -> list[str]:
+    """Straight-path eigenvalues and the margins of the loop broken at the steering input (a Margins object)."""
+    from analysis.studies.tune import linear_summary
+
+    s = linear_summary(lin)
+    lam = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in s["eigenvalues"])
+    out = [f"  straight-path eigenvalues [1/s]: {lam}",
+           f"  {s['verdict']}: decay rate {s['decay_rate']:.4f} 1/s, min damping {s['min_damping']:.3f}"]
+    if not mar.nominal_stable:
+        return out + ["  margins: none (the nominal loop is not Hurwitz)"]
+    opt = lambda x, fmt: "n/a" if x is None else format(x, fmt)  # noqa: E731
+    n = mar.delay_steps_dt
+    delay_dt = "beyond the scan" if n is None else f"{n} Euler steps ({n * mar.dt:.3g} s)"
+    return out + [f"  steering loop-gain interval {_interval(mar.gain_interval)} (Euler at dt: "
+                  f"{_interval(mar.gain_interval_dt)}), gain margin {opt(mar.gain_margin, '.4g')}, "
+                  f"phase margin {opt(mar.phase_margin_deg, '.1f')} deg, delay margin "
+                  f"{opt(mar.delay_margin_s, '.3g')} s (discrete: {delay_dt})"]
+
+
 def _text(res) -> str:
-    from analysis.studies.sweep import gain_names
+    from analysis.model.gains import gain_names
 
     names = gain_names(res.cfg.N)
     lines = [f"BS-RVH gain search, N = {res.cfg.N}, v0 = {res.cfg.run.v0_m_s} m/s: seed {res.settings['seed']}, "
              f"budget {res.settings['budget']}, {res.filter_stats['passed']}/{res.filter_stats['drawn']} draws passed "
              f"the linear filter (sigma = {res.settings['sigma']} 1/s), wall time {res.wall_time_s:.1f} s"]
-    for title, g, met, mar in (("start", res.baseline_gains, res.baseline_metrics, res.baseline_margins),
-                               ("tuned", res.gains, res.metrics, res.margins)):
+    for title, g, met, lin, mar in (
+            ("start", res.baseline_gains, res.baseline_metrics, res.baseline_linearization, res.baseline_margins),
+            ("tuned", res.gains, res.metrics, res.linearization, res.margins)):
         lines.append("")
         lines.append(f"{title}: " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, g)))
-        lam = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in mar["eigenvalues"])
-        gm = mar["gain_margin_interval"]
-        lines.append(f"  straight-path eigenvalues [1/s]: {lam}")
-        lines.append(f"  decay rate {mar['decay_rate']:.4f} 1/s, min damping {mar['min_damping']:.3f}, "
-                     f"steering loop-gain range {gm}")
+        lines.extend(_margins_lines(lin, mar))
         for p, m in met.items():
             psi = ", ".join(f"{x:.2f}" for x in m["psi_max_deg"])
             lines.append(f"  {p:<13}{m['status']:<10} RMSE_y {m['rmse_y_m']:.4f} m  |psi|max [{psi}] deg  "
