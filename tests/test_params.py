@@ -385,7 +385,7 @@ def _out_of_range(md: dict) -> st.SearchStrategy:
 
 
 def _cross_field_ok(base: Config, sec: str, name: str, value) -> bool:
-    """The two documented cross-field rules that a value inside its own range may still break."""
+    """The documented cross-field rules that a value inside its own range may still break."""
     if (sec, name) == ("run", "v0_m_s"):
         return value < 0 if base.run.reverse else value > 0
     if (sec, name) == ("limits", "psi_jackknife_deg"):
@@ -394,7 +394,19 @@ def _cross_field_ok(base: Config, sec: str, name: str, value) -> bool:
         return value <= base.lookahead.lambda_max
     if (sec, name) == ("lookahead", "lambda_max"):
         return value >= base.lookahead.lambda_min
+    if (sec, name) == ("actuator", "steering_lag_s"):
+        return value == 0.0 or value >= base.run.dt_s
+    if (sec, name) == ("run", "dt_s"):
+        return base.actuator.steering_lag_s == 0.0 or value <= base.actuator.steering_lag_s
     return True
+
+
+def test_steering_lag_shorter_than_the_step_is_rejected():
+    """0 < tau < dt would overshoot in the Euler map (alpha = dt / tau > 1): one line naming the field and range."""
+    base = load_config()
+    with pytest.raises(ConfigError, match=r"actuator\.steering_lag_s = 0\.01: must be 0 \(no lag\) or in \[run\.dt_s = 0\.02, 10\] s"):
+        base.with_overrides({"actuator": {"steering_lag_s": 0.01}})
+    assert base.with_overrides({"actuator": {"steering_lag_s": 0.02}}).actuator.steering_lag_s == 0.02
 
 
 @st.composite
