@@ -1,6 +1,6 @@
 """Simulator benchmarks (not tests): cost per step, batched throughput, CLI wall times, peak memory.
 
-Run ``.venv/bin/python benchmarks/bench.py [--json] [--quick]``. Targets on the 2-core machine
+Run ``.venv/bin/python benchmarks/bench.py [--json] [--quick] [--sim]``. Targets on the 2-core machine
 (issue #5): single run <= 1 us/step; batch >= 1e7 initial-state-steps/s; ``bsrvh reproduce``
 <= 5 s wall including start-up.
 """
@@ -120,15 +120,18 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000; no cold-cache run")
+    ap.add_argument("--sim", action="store_true",
+                    help="simulator rows only (no CLI children): for interleaved before/after comparisons")
     a = ap.parse_args()
     load = os.getloadavg()[0]
     rows = [dict(single_run_ns_per_step(), target="<= 1000 ns"),
-            dict(batch_throughput(1_000 if a.quick else 10_000), target=">= 1e7 steps/s"),
-            dict(cli_wall(["reproduce"]), target="<= 5 s"),
-            dict(cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1), target="(< 120 s)"),
-            dict(single_run_ns_per_step(interpolate=True), target="-"),
-            dict(single_run_ns_per_step(controller="curv"), target="-")]
-    if not a.quick:
+            dict(batch_throughput(1_000 if a.quick else 10_000), target=">= 1e7 steps/s")]
+    if not a.sim:
+        rows += [dict(cli_wall(["reproduce"]), target="<= 5 s"),
+                 dict(cli_wall(["report", "--out", "/tmp/bsrvh_bench_report"], repeat=1), target="(< 120 s)")]
+    rows += [dict(single_run_ns_per_step(interpolate=True), target="-"),
+             dict(single_run_ns_per_step(controller="curv"), target="-")]
+    if not (a.quick or a.sim):
         rows.append(dict(cli_wall(["reproduce"], repeat=1, cold=True), target="(first run ever)"))
     rows.append(dict(name="peak memory of this process", target="-",
                      peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))

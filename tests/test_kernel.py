@@ -139,3 +139,17 @@ def test_nearest_point_ties_go_to_lowest_index():
     ys = np.zeros(7)
     for px, want in [(3.0, 3), (2.5, 2), (0.5, 0), (5.5, 5), (6.5, 6), (-1.0, 0)]:
         assert nearest_in_window(px, 1.0, xs, ys, 0, 6, 1.0) == want == nearest_in_window_bruteforce(px, 1.0, xs, ys, 0, 6)
+
+
+def test_steer_without_lag_is_eq28_bit_for_bit():
+    """``alpha = 1``: angle limit, then rate limit from the previous angle (Eq. (28)), to the last bit; a lag
+    ``alpha < 1`` only shrinks the step towards the limited command."""
+    from analysis.model.kernel import steer
+
+    rng = np.random.default_rng(5)
+    dmax, rate = math.radians(30.0), math.radians(20.0) * 0.02
+    for cmd, prev in zip(rng.uniform(-1.5, 1.5, 2000), rng.uniform(-dmax, dmax, 2000)):
+        d_lim = min(max(float(cmd), -dmax), dmax)
+        assert steer(cmd, prev, dmax, rate, 1.0) == prev + min(max(d_lim - prev, -rate), rate)
+        lag = steer(cmd, prev, dmax, rate, 0.1)
+        assert abs(lag - prev) <= abs(steer(cmd, prev, dmax, rate, 1.0) - prev)

@@ -109,3 +109,57 @@ def test_bad_initial_state(cfg2):
         simulate(cfg2, path, initial_state=np.array([0, 0, np.nan, 0, 0]))
     with pytest.raises(ConfigError, match="delta0"):
         simulate(cfg2, path, delta0=2.0)
+
+
+def test_batch_matches_single_runs_saturated(cfg2):
+    """Large perturbations (hitch-command saturation, jackknifes): every batch output equals the single run's."""
+    path = builtin_path("straight", cfg2.run.path_ds_m)
+    base = default_initial_state(make_setup(cfg2, path))
+    rng = np.random.default_rng(11)
+    states = np.repeat(base[None, :], 12, axis=0)
+    states[:, 1] += rng.uniform(-0.5, 0.5, 12)
+    states[:, 2:] += rng.uniform(-0.2, 0.2, (12, cfg2.N + 1))
+    d0 = rng.uniform(-0.3, 0.3, 12)
+    batch = simulate_batch(cfg2, path, states, deltas0=d0)
+    assert np.max(batch.saturation_residual_max) > 0.1  # the saturation branch is exercised
+    for b in range(12):
+        res = simulate(cfg2, path, initial_state=states[b], delta0=d0[b])
+        m = res.metrics
+        assert batch.status_names[b] == m.status and batch.steps[b] == m.steps
+        assert batch.rmse_y_m[b] == pytest.approx(m.rmse_y_m, rel=1e-12)
+        np.testing.assert_allclose(batch.psi_max_deg[b], m.psi_max_deg, rtol=1e-12)
+        np.testing.assert_array_equal(batch.saturation_residual_max[b], m.saturation_residual_max)
+        if m.status != "jackknife":  # the batch keeps the crossing state, the series does not record it
+            np.testing.assert_array_equal(batch.final_state[b], res.state[-1])
+
+
+def test_steering_lag_follows_first_order_update(cfg2):
+    """``actuator.steering_lag_s = tau``: ``delta(k) = delta(k-1) + sat(dt/tau (sat(cmd) - delta(k-1)), +-rate dt)``."""
+    tau = 0.5
+    lag = cfg2.with_overrides({"actuator": {"steering_lag_s": tau}})
+    path = builtin_path("straight", cfg2.run.path_ds_m)
+    setup = make_setup(lag, path)
+    assert setup.alpha == cfg2.run.dt_s / tau
+    s0 = default_initial_state(setup)
+    s0[1] += 0.05  # a 5 cm offset: a step in the command at k = 0
+    res = simulate(lag, path, initial_state=s0)
+    dmax, rate_dt = setup.delta_max, setup.model.rate_dt
+    prev, inside = 0.0, 0
+    for k in range(200):
+        d_lim = min(max(float(res.delta_cmd[k]), -dmax), dmax)
+        step = setup.alpha * (d_lim - prev)
+        assert res.delta[k] == prev + min(max(step, -rate_dt), rate_dt), k
+        inside += abs(step) < rate_dt and res.delta[k] != d_lim  # the lag, not the rate limit, acts
+        prev = float(res.delta[k])
+    assert inside > 50
+    assert abs(res.delta_cmd[0]) > 10 * rate_dt  # it was a step
+
+
+def test_steering_lag_of_one_step_is_eq28(cfg2):
+    """``tau = dt`` gives ``alpha = 1``: exactly the run without lag (both are Eq. (28))."""
+    path = builtin_path("s-curve", cfg2.run.path_ds_m)
+    one = cfg2.with_overrides({"actuator": {"steering_lag_s": cfg2.run.dt_s}})
+    assert make_setup(one, path).alpha == 1.0 == make_setup(cfg2, path).alpha
+    a, b = simulate(cfg2, path), simulate(one, path)
+    for name in ("state", "delta", "delta_cmd", "e_y"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name

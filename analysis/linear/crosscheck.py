@@ -12,54 +12,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from analysis.config.params import Config
 from analysis.config.paths import ReferencePath, Segment, from_profile
 from analysis.errors import ConfigError
 from analysis.linear.linearize import Linearization
 from analysis.linear.margins import Margins, _finite, margins
-from analysis.model.controllers import control as controller_dispatch
-from analysis.model.controllers import controller_spec
-from analysis.model.kernel import chain_geometry, euler_step, nearest_in_window, reference_point, scratch, wrap
 
 __all__ = ["CrossCheck", "SettledTurn", "crosscheck", "growth_rate", "modified_run_path", "settled_turn",
            "simulate_modified"]
 
-
-
-@njit(cache=True, error_model="numpy")
-def _run_modified(state0, code, cparams, L, v0, dt, reverse, sin_psi_max, tan_dmax, dmax, drate, psi_jk, steps, gain,
-                  delay, delta_ref, window, step_max, interp, px, py, pth, ps, pk, out_ey, out_delta, out_state):
-    """Simulator step loop with ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps.
-
-    The last state reached is written to ``out_state``."""
-    n = L.shape[0] - 1
-    state = state0.copy()
-    nxt, pos, vel, trig, errs, stage = scratch(state)
-    buf = np.full(delay + 1, delta_ref)
-    delta_prev = delta_ref
-    j = 0
-    for k in range(steps):
-        chain_geometry(state, L, v0, pos, vel, trig)
-        j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, window, step_max)
-        xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, interp)
-        cmd = controller_dispatch(code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
-                                  reverse, sin_psi_max, tan_dmax, errs, stage)
-        buf[k % (delay + 1)] = delta_ref + gain * (cmd - delta_ref)
-        cmd_applied = buf[(k + 1) % (delay + 1)] if delay > 0 else buf[0]
-        d_lim = min(max(cmd_applied, -dmax), dmax)  # Eq. (28)
-        delta = delta_prev + min(max(d_lim - delta_prev, -drate * dt), drate * dt)
-        out_ey[k] = errs[0]
-        out_delta[k] = delta - delta_ref
-        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
-        out_state[:] = nxt
-        for i in range(1, n + 1):
-            if abs(wrap(nxt[1 + i] - nxt[2 + i])) >= psi_jk:
-                return k + 1
-        state[:] = nxt
-        delta_prev = delta
-    return steps
 
 
 #: Arc length (m) at which the curvature cross-check starts, so that the reference pose lies inside the path.
@@ -100,16 +62,17 @@ def _arc_state(cfg: Config, x: np.ndarray, kappa: float) -> np.ndarray:
 
 def _run(cfg: Config, path: ReferencePath, state0: np.ndarray, steps: int, gain: float, delay: int,
          delta_ref: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``_run_modified`` with the setup of ``cfg`` and ``path``: ``(e_y, delta - delta_ref, last state)``."""
+    """``steps`` steps of the simulator loop (BS-RVH, Eq. (28), jackknife test) with the steering command
+    ``delta_cmd -> delta_ref + gain (delta_cmd - delta_ref)`` delayed ``delay`` steps, from ``delta = delta_ref``.
+
+    Returns ``(e_y (m), delta - delta_ref (rad), last state)``, cut at a jackknife (:func:`analysis.sim.loop.trace`).
+    """
+    from analysis.sim.loop import Command, trace
     from analysis.sim.simulate import make_setup
 
     setup = make_setup(cfg, path, "bsrvh")
-    out, out_d, last = np.zeros(steps), np.zeros(steps), np.empty_like(state0)
-    k = _run_modified(state0, controller_spec("bsrvh").code, setup.cparams, setup.L, setup.v0, setup.dt, setup.reverse,
-                      setup.sin_psi_max, setup.tan_delta_max, setup.delta_max, setup.delta_rate_max, setup.psi_jk,
-                      steps, float(gain), int(delay), float(delta_ref), setup.window, setup.step_max,
-                      setup.interpolate, path.x, path.y, path.theta, path.s, path.kappa, out, out_d, last)
-    return out[:k], out_d[:k], last
+    return trace(setup.model, setup.reference, setup.cparams, state0, steps,
+                 Command(float(gain), float(delta_ref), int(delay), True), math.cos(setup.psi_jk))
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,9 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_geometry", "cos_psi", "scratch", "euler_step", "heading_rates", "hitch_angles", "nearest_in_window",
-           "nearest_in_window_bruteforce", "pose_errors", "reference_point", "sin_psi", "wrap"]
+__all__ = ["chain_geometry", "cos_psi", "scratch", "euler_step", "heading_rates", "hitch_angles", "jackknifed",
+           "nearest_in_window", "nearest_in_window_bruteforce", "pose_errors", "reference_point", "sin_psi", "steer",
+           "wrap"]
 
 
 TWO_PI = 2.0 * math.pi
@@ -95,6 +96,31 @@ def sin_psi(trig: np.ndarray, i: int) -> float:
 def cos_psi(trig: np.ndarray, i: int) -> float:
     """``cos psi_i = cos(theta_{i-1} - theta_i)`` from the heading trigonometry."""
     return trig[i - 1, 0] * trig[i, 0] + trig[i - 1, 1] * trig[i, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def jackknifed(trig: np.ndarray, cos_jk: float) -> bool:
+    """Any ``|psi_i| >= psi_jk``, tested as ``cos psi_i <= cos psi_jk`` (equivalent on [0, pi])."""
+    for i in range(1, trig.shape[0]):
+        if cos_psi(trig, i) <= cos_jk:
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def steer(delta_cmd: float, delta_prev: float, delta_max: float, rate_dt: float, alpha: float) -> float:
+    """Steering actuator: applied angle (rad) after ``delta_prev`` (rad) for the command ``delta_cmd`` (rad).
+
+    ``delta = delta_prev + sat(alpha (sat(delta_cmd, +-delta_max) - delta_prev), +-rate_dt)`` with the
+    rate limit ``rate_dt = delta_rate_max dt`` (rad per step). ``alpha = 1`` is Eq. (28) (angle limit, then
+    rate limit; the product with 1.0 is exact); ``alpha = dt / tau`` is the Euler step of a first-order
+    lag of time constant ``tau >= dt`` (``actuator.steering_lag_s``).
+
+    >>> steer(0.5, 0.0, 0.3, 0.1, 1.0), steer(0.05, 0.0, 0.3, 0.1, 1.0), steer(0.05, 0.0, 0.3, 0.1, 0.5)
+    (0.1, 0.05, 0.025)
+    """
+    d_lim = min(max(delta_cmd, -delta_max), delta_max)
+    return delta_prev + min(max(alpha * (d_lim - delta_prev), -rate_dt), rate_dt)
 
 
 @njit(cache=True, error_model="numpy")

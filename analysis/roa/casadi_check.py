@@ -8,11 +8,10 @@ coordinates, built from the sympy law and kinematics; the steering rate limit is
    (the saturations are inactive at both equilibria), to 1e-10.
 2. **Time integration.** CVODES (``casadi.integrator('F', 'cvodes', ...)``, tolerances 1e-12)
    integrates the continuous-time loop *with* the hitch-command and steering-angle saturations and
-   *without* the rate limit. The reference Euler simulator is re-run with the same model: a small
-   numba loop (:func:`_euler_run`) that calls the simulator's own kernels
-   (:func:`analysis.model.kernel.chain_geometry`, :func:`analysis.model.kernel.euler_step`, the numba
-   :func:`analysis.model.controllers.bsrvh.bsrvh_law`) with an *exact* projection onto the reference
-   circle instead of the discrete nearest-point rule (whose O(ds) quantisation would otherwise
+   *without* the rate limit. The reference Euler simulator is re-run with the same model: the
+   simulator's own step loop (:func:`analysis.sim.loop.run`, via :func:`euler_run`: its kernels and
+   the numba :func:`analysis.model.controllers.bsrvh.bsrvh_law`) with an *exact* projection onto the
+   reference circle instead of the discrete nearest-point rule (whose O(ds) quantisation would otherwise
    floor the difference), and without the rate limit. The difference at a fixed horizon halves
    with the step: Euler's first order.
 3. **Equilibria.** CasADi's Newton ``rootfinder`` on the vector field against the closed form
@@ -33,12 +32,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from numba import njit
 from scipy.optimize import brentq
 
-from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute, project
-from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh
-from analysis.model.kernel import chain_geometry, euler_step, scratch
+from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute
+from analysis.model.controllers.bsrvh import pack_bsrvh
 from analysis.config.params import Config
 from analysis.errors import ConfigError
 
@@ -68,35 +65,22 @@ def sympy_jacobian(N: int, reverse: bool = True):
     return lambdify_matrix((*sl.state, sl.kappa, *sl.params), J)
 
 
-@njit(cache=True, error_model="numpy")
-def _euler_run(state0, L, v0, cparams, sin_psi_max, tan_dmax, reverse, kappa, dt, nsteps):
-    """Explicit Euler with the simulator's kernels, exact projection, no steering-rate limit."""
-    n = L.shape[0] - 1
-    state = state0.copy()
-    nxt, pos, vel, trig, errs, stage = scratch(state)
-    for _ in range(nsteps):
-        chain_geometry(state, L, v0, pos, vel, trig)
-        xr, yr, thr = project(pos[n, 0], pos[n, 1], kappa)
-        delta = bsrvh_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max, tan_dmax, errs,
-                          stage)
-        euler_step(state, L, v0, delta, dt, vel, trig, nxt)
-        state[:] = nxt
-    return state
-
-
 def euler_run(cfg: Config, x0: np.ndarray, kappa: float, dt: float, horizon: float) -> np.ndarray:
-    """Error state after ``horizon`` s of the Euler loop with step ``dt`` s, from error state ``x0``."""
+    """Error state after ``horizon`` s of the Euler loop with step ``dt`` s, from error state ``x0``.
+
+    The simulator's step loop (:func:`analysis.sim.loop.trace`) with BS-RVH, the exact projection onto the
+    reference of curvature ``kappa`` (1/m), the command applied without Eq. (28) and no jackknife test.
+    """
+    from analysis.sim.loop import arc_reference, trace
+    from analysis.sim.simulate import loop_model
+
     nsteps = int(round(horizon / dt))
     if abs(nsteps * dt - horizon) > 1e-9 * horizon:
         raise ConfigError(f"dt = {dt:g} s does not divide the horizon {horizon:g} s")
-    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
-    s0 = absolute_from_error(x0, L, (0.0, 0.0, 0.0), cfg.run.reverse)[0]
-    lim = cfg.limits
-    sin_psi_max = np.array([0.0, *np.sin(np.radians(lim.psi_cmd_max_deg))])
-    out = _euler_run(s0, L, float(cfg.run.v0_m_s), pack_bsrvh(cfg), sin_psi_max,
-                     math.tan(math.radians(lim.delta_max_deg)), bool(cfg.run.reverse), float(kappa), float(dt),
-                     nsteps)
-    return error_from_absolute(out[None, :], L, kappa, cfg.run.reverse)[0]
+    model = loop_model(cfg, 0)._replace(dt=float(dt), rate_limited=False)
+    s0 = absolute_from_error(x0, model.L, (0.0, 0.0, 0.0), cfg.run.reverse)[0]
+    _, _, out = trace(model, arc_reference(kappa), pack_bsrvh(cfg), s0, nsteps)
+    return error_from_absolute(out[None, :], model.L, kappa, cfg.run.reverse)[0]
 
 
 def cvodes_run(model: ClosedLoop, x0: np.ndarray, kappa: float, horizon: float, tol: float = 1e-12) -> np.ndarray:

@@ -1,0 +1,416 @@
+"""The one compiled step loop of the closed loop (explicit Euler), behind every simulation.
+
+Step ``k`` of :func:`run` (``j_{-1} = 0``, ``delta(-1) = delta0``):
+
+1. **geometry**: axle positions, velocities and heading trigonometry from the state
+   (:func:`analysis.model.kernel.chain_geometry`); for ``k > 0`` stop as *jackknife* if any
+   ``|psi_i| >= psi_jk`` (the crossing state is not recorded);
+2. **reference** pose of the last axle: the path polyline (nearest sample ``j_k`` among
+   ``j_{k-1} .. j_{k-1} + W``, optionally the interpolated foot point,
+   :func:`analysis.model.kernel.reference_point`), or with ``Reference.exact`` the exact projection onto
+   the line / circle of curvature ``Reference.curvature`` through the origin (``j`` stays 0);
+3. **controller** command ``delta_cmd`` (:func:`analysis.model.controllers.control`);
+4. **command line** (``Command.active``): ``delta_ref + gain (delta_cmd - delta_ref)``, delayed ``delay`` steps
+   (the first ``delay`` steps apply ``delta_ref``);
+5. **actuator** (``Model.rate_limited``; else the command is applied as is):
+   ``delta(k) = delta(k-1) + sat(alpha (sat(u, +-delta_max) - delta(k-1)), +-rate_max dt)``
+   (:func:`analysis.model.kernel.steer`; ``alpha = 1`` is Eq. (28), ``alpha = dt / tau`` a first-order lag);
+6. **record** sample ``k``: the full series (:class:`Series`), running metrics (:class:`Metrics`) or
+   ``e_y`` and the steering (:class:`Trace`);
+7. **termination**: with ``Stop.fixed`` after ``Stop.kmax`` Euler steps (tested before step 1 of the next
+   sample, so the last state is the one after the last step); otherwise *completed* if
+   ``C_path = s(j_k) / s(N_p) >= C_succ``, *timeout* if ``k dt >= T_max``, the record is full or the command is
+   not finite (the last recorded state is then the final state);
+8. **Euler step** with ``delta(k)`` (:func:`analysis.model.kernel.euler_step`).
+
+The data are small NamedTuples of arrays and scalars (:class:`Model`, :class:`Reference`, :class:`Stop`,
+:class:`Command` and a record). The five options (record type, ``Reference.exact``, ``Model.rate_limited``,
+``Command.active``, ``Stop.fixed``) are compile-time constants: :func:`step_loop` compiles the one loop
+source for a combination of them (numba prunes the other branches before typing, so every
+specialisation is as small and as fast as a hand-written loop), and :func:`run` picks the
+specialisation from the tuples' flags. In use: the full series of one run
+(:func:`analysis.sim.simulate.simulate`), the metrics of the parallel batch (:func:`run_batch`, with the
+loop inlined into the ``prange`` body: a call per run instead costs ~8 % per step there, measured), and
+:func:`trace`, the fixed-step driver of the margin cross-check and of the CVODES comparison.
+
+numba caveats: a tuple's array read inside the loop costs a reference-count update (an atomic
+operation) per access, so the loop takes every array out of its tuples once, before the loop. Inside a
+``prange`` body numba's dead-code elimination drops a write into an array it cannot trace to a function
+argument (one reached through a tuple: numba issues #5872, #7135) unless the array is read or written
+again later; the record arrays are written on every step of the loop, and :func:`run_batch` passes its
+outputs as separate arguments (``tests/test_simulate.py`` checks that the batch equals the single runs).
+
+Examples
+--------
+>>> from analysis.config.params import load_config
+>>> from analysis.config.paths import builtin_path
+>>> from analysis.sim.simulate import default_initial_state, make_setup
+>>> cfg = load_config()
+>>> setup = make_setup(cfg, builtin_path("straight", cfg.run.path_ds_m))
+>>> s0 = default_initial_state(setup)
+>>> s0[1] += 0.001  # the chain 1 mm to the left of the line
+>>> e_y, d, last = trace(setup.model, setup.reference, setup.cparams, s0, 1000)  # 1000 steps, no jackknife test
+>>> e_y.shape, round(float(e_y[0]), 6), bool(np.abs(e_y[-100:]).max() < 0.5e-3)
+((1000,), 0.001, True)
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from analysis.model.controllers import control
+from analysis.model.coordinates import project
+from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknifed, nearest_in_window, \
+    reference_point, scratch, sin_psi, steer
+
+__all__ = ["BatchOut", "COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING",
+           "Reference", "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "metrics_record", "run", "run_batch",
+           "step_loop", "trace"]
+
+#: Status codes of :func:`run` (names in :data:`analysis.sim.metrics.STATUS_NAMES`).
+RUNNING, COMPLETED, JACKKNIFE, TIMEOUT = 0, 1, 2, 3
+#: ``Stop.cos_jk`` that never triggers (``cos psi >= -1``): no jackknife test.
+NO_JACKKNIFE = -2.0
+
+
+class Model(NamedTuple):
+    """Vehicle, controller constants and steering actuator of the loop (SI units, rad).
+
+    ``L = [L_0..L_N]`` (m), ``v0`` (m/s, negative in reverse), ``dt`` (s); ``code`` selects the controller
+    (:data:`analysis.model.controllers.CONTROLLERS`), ``sin_psi_max`` (N+1, index 0 unused) and
+    ``tan_delta_max`` are its limits; ``delta_max`` (rad), ``rate_dt`` (rad per step) and ``alpha`` (-) are the
+    actuator's (module docstring, step 5); ``rate_limited = False`` applies the command unchanged.
+    """
+
+    L: np.ndarray
+    v0: float
+    dt: float
+    reverse: bool
+    code: int
+    sin_psi_max: np.ndarray
+    tan_delta_max: float
+    delta_max: float
+    rate_dt: float
+    alpha: float
+    rate_limited: bool
+
+
+class Reference(NamedTuple):
+    """The reference: path arrays ``x, y`` (m), ``theta`` (rad), ``s`` (m), ``kappa`` (1/m), the search window
+    (points), the longest chord ``step_max`` (m) and ``interpolate`` (:func:`analysis.model.kernel.reference_point`);
+    or, with ``exact``, the line / circle of curvature ``curvature`` (1/m) of
+    :func:`analysis.model.coordinates.project` (the path arrays are then placeholders)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    s: np.ndarray
+    kappa: np.ndarray
+    window: int
+    step_max: float
+    interpolate: bool
+    exact: bool
+    curvature: float
+
+
+class Stop(NamedTuple):
+    """Termination: ``cos_jk = cos psi_jk`` (:data:`NO_JACKKNIFE` disables the test), ``c_succ`` (%), ``t_max``
+    (s), ``kmax`` the capacity of the record (samples), ``fixed``: exactly ``kmax`` Euler steps instead."""
+
+    cos_jk: float
+    c_succ: float
+    t_max: float
+    kmax: int
+    fixed: bool
+
+
+class Command(NamedTuple):
+    """Steering command line: ``delta_ref + gain (delta_cmd - delta_ref)`` (rad) delayed ``delay`` steps when
+    ``active``; ``delta_ref`` is also subtracted from the steering recorded in a :class:`Trace`."""
+
+    gain: float
+    delta_ref: float
+    delay: int
+    active: bool
+
+
+#: The command as the controller gives it.
+PLAIN = Command(1.0, 0.0, 0, False)
+
+
+class Series(NamedTuple):
+    """Full time series, row ``k`` = sample ``k``: ``state`` (K, N+3), ``cmd`` and ``delta`` (K,) rad,
+    ``err`` (K, 3) ``[e_y (m), e_theta, e_h (rad)]``, ``stage`` (K, 5, N+1) controller diagnostics,
+    ``j`` (K,) reference index, ``vel`` (K, N+1) axle speeds m/s."""
+
+    state: np.ndarray
+    cmd: np.ndarray
+    delta: np.ndarray
+    err: np.ndarray
+    stage: np.ndarray
+    j: np.ndarray
+    vel: np.ndarray
+
+    @classmethod
+    def empty(cls, kmax: int, n: int) -> Series:
+        """Room for ``kmax`` samples of a chain with ``n`` trailers."""
+        return cls(np.empty((kmax, n + 3)), np.empty(kmax), np.empty(kmax), np.empty((kmax, 3)),
+                   np.empty((kmax, 5, n + 1)), np.empty(kmax, dtype=np.int64), np.empty((kmax, n + 1)))
+
+
+class Metrics(NamedTuple):
+    """Running metrics: ``sum_ey2`` (1,) sum of ``e_y^2`` (m^2); per hitch i = 1..N (index 0 unused) the
+    ``(cos, sin)`` of the largest ``|psi_i|`` so far (``c_min``, ``s_at``; start 2 and 0: exact, no atan2 per
+    step) and ``dsat_max``, the largest ``|d_i,sat|`` (rad/s)."""
+
+    sum_ey2: np.ndarray
+    c_min: np.ndarray
+    s_at: np.ndarray
+    dsat_max: np.ndarray
+
+
+class Trace(NamedTuple):
+    """``e_y`` (K,) m and ``delta`` (K,), the applied steering minus ``Command.delta_ref``, rad."""
+
+    e_y: np.ndarray
+    delta: np.ndarray
+
+
+class BatchOut(NamedTuple):
+    """Per run ``b`` of :func:`run_batch`: status code, samples, sum of ``e_y^2`` (m^2), largest ``|psi_i|``
+    (B, N) rad, largest ``|d_i,sat|`` (B, N) rad/s, last reference index, final state (B, N+3) and last
+    applied steering (rad)."""
+
+    status: np.ndarray
+    steps: np.ndarray
+    sum_ey2: np.ndarray
+    psi_max: np.ndarray
+    dsat_max: np.ndarray
+    j: np.ndarray
+    state: np.ndarray
+    delta: np.ndarray
+
+    @classmethod
+    def empty(cls, B: int, n: int) -> BatchOut:
+        """Outputs of ``B`` runs of a chain with ``n`` trailers."""
+        return cls(np.empty(B, dtype=np.int64), np.empty(B, dtype=np.int64), np.empty(B), np.empty((B, n)),
+                   np.empty((B, n)), np.empty(B, dtype=np.int64), np.empty((B, n + 3)), np.empty(B))
+
+
+@njit(cache=True, error_model="numpy")
+def metrics_record(n: int) -> Metrics:
+    """Fresh :class:`Metrics` for a chain with ``n`` trailers (callable from compiled code)."""
+    return Metrics(np.zeros(1), np.full(n + 1, 2.0), np.zeros(n + 1), np.zeros(n + 1))
+
+
+def arc_reference(kappa: float) -> Reference:
+    """Exact reference on the line (``kappa = 0``) or circle of curvature ``kappa`` (1/m) through the origin."""
+    z = np.zeros(1)
+    return Reference(z, z, z, z, z, 0, 0.0, False, True, float(kappa))
+
+
+#: Record types of :func:`step_loop`.
+_RECORDS = (Series, Metrics, Trace)
+
+
+@functools.lru_cache(maxsize=None)
+def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool):
+    """The compiled loop for one combination of options (module docstring); memoised.
+
+    Parameters
+    ----------
+    record : type
+        :class:`Series`, :class:`Metrics` or :class:`Trace`.
+    exact, rate_limited, scaled, fixed : bool
+        ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``.
+
+    Returns
+    -------
+    numba dispatcher
+        ``run(model, ref, stop, command, cparams, state0, delta0, rec) -> (state, k, status, j, delta)`` as
+        :func:`run` (``inline="always"``: inlined where compiled code calls it).
+    """
+    if record not in _RECORDS:
+        raise TypeError(f"record: one of {[r.__name__ for r in _RECORDS]}, got {record!r}")
+    full = record is Series
+    metrics = record is Metrics
+    exact, rate_limited, scaled, fixed = bool(exact), bool(rate_limited), bool(scaled), bool(fixed)
+
+    # The flags above are closure constants: numba prunes every `if` on them before typing. Every array
+    # is taken out of its tuple here, once (module docstring).
+    @njit(cache=True, error_model="numpy", inline="always")
+    def loop(model, ref, stop, command, cparams, state0, delta0, rec):
+        L = model.L
+        v0 = model.v0
+        dt = model.dt
+        sin_psi_max = model.sin_psi_max
+        px = ref.x
+        py = ref.y
+        pth = ref.theta
+        ps = ref.s
+        pk = ref.kappa
+        if full:
+            r_state, r_cmd, r_delta, r_err, r_stage, r_j, r_vel = rec
+        elif metrics:
+            r_sum, r_cmin, r_sat, r_dsat = rec
+        else:
+            r_ey, r_delta = rec
+        n = L.shape[0] - 1
+        state = state0.copy()
+        nxt, pos, vel, trig, errs, stage = scratch(state)
+        if scaled:
+            buf = np.full(command.delay + 1, command.delta_ref)
+        s_end = ps[ps.shape[0] - 1]
+        j = 0
+        delta_prev = delta0
+        k = 0
+        while True:
+            if fixed:
+                if k >= stop.kmax:
+                    return state, k, TIMEOUT, j, delta_prev
+            chain_geometry(state, L, v0, pos, vel, trig)
+            if k > 0 and jackknifed(trig, stop.cos_jk):
+                return state, k, JACKKNIFE, j, delta_prev
+            if exact:
+                xr, yr, thr = project(pos[n, 0], pos[n, 1], ref.curvature)
+            else:
+                j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, ref.window, ref.step_max)
+                xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, ref.interpolate)
+            cmd = control(model.code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
+                          model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
+            u = cmd
+            if scaled:
+                buf[k % (command.delay + 1)] = command.delta_ref + command.gain * (cmd - command.delta_ref)
+                u = buf[(k + 1) % (command.delay + 1)]
+            delta = u
+            if rate_limited:
+                delta = steer(u, delta_prev, model.delta_max, model.rate_dt, model.alpha)
+            if full:  # element loops: a slice copy costs ~10 ns each outside a parfor
+                for i in range(n + 3):
+                    r_state[k, i] = state[i]
+                r_cmd[k] = cmd
+                r_delta[k] = delta
+                for i in range(3):
+                    r_err[k, i] = errs[i]
+                for i in range(n + 1):
+                    for row in range(5):
+                        r_stage[k, row, i] = stage[row, i]
+                    r_vel[k, i] = vel[i]
+                r_j[k] = j
+            elif metrics:
+                r_sum[0] += errs[0] * errs[0]
+                for i in range(1, n + 1):
+                    c = cos_psi(trig, i)
+                    if c < r_cmin[i]:
+                        r_cmin[i] = c
+                        r_sat[i] = sin_psi(trig, i)
+                    d = abs(stage[3, i])
+                    if d > r_dsat[i]:
+                        r_dsat[i] = d
+            else:
+                r_ey[k] = errs[0]
+                r_delta[k] = delta - command.delta_ref
+            k += 1
+            if not fixed:
+                if ps[j] / s_end * 100.0 >= stop.c_succ:
+                    return state, k, COMPLETED, j, delta_prev
+                if (k - 1) * dt >= stop.t_max or k >= stop.kmax or not math.isfinite(cmd):
+                    return state, k, TIMEOUT, j, delta_prev
+            euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+            state, nxt = nxt, state  # no copy
+            delta_prev = delta
+
+    return loop
+
+
+def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.ndarray, state0: np.ndarray,
+        delta0: float, rec: Series | Metrics | Trace) -> tuple:
+    """Simulate one run (module docstring) from ``state0 = [x0, y0, theta_0..N]`` (m, rad), ``delta0`` (rad).
+
+    ``cparams`` is the controller's parameter vector; ``rec`` a :class:`Series` or :class:`Trace` with room for
+    ``stop.kmax`` samples, or a :class:`Metrics`.
+
+    Returns
+    -------
+    tuple
+        ``(state, k, status, j, delta)``: the final state (a new array), the number of recorded samples, the
+        status code, the last reference index and the last steering angle applied in an Euler step (rad).
+    """
+    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed)
+    return loop(model, ref, stop, command, cparams, state0, float(delta0), rec)
+
+
+#: The batch's specialisation: path reference, Eq. (28), plain command, completion / timeout / jackknife.
+_metrics_loop = step_loop(Metrics, False, True, False, False)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j, o_state,
+           o_delta):
+    # outputs as separate arguments: writes into a tuple's arrays would be dropped here (module docstring)
+    n = model.L.shape[0] - 1
+    for b in prange(states0.shape[0]):
+        cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
+        rec = metrics_record(n)
+        last, k, status, j, d_last = _metrics_loop(model, ref, stop, command, cp, states0[b], deltas0[b], rec)
+        o_status[b] = status
+        o_steps[b] = k
+        o_sum[b] = rec.sum_ey2[0]
+        for i in range(1, n + 1):
+            o_psi[b, i - 1] = math.atan2(abs(rec.s_at[i]), rec.c_min[i])
+        o_dsat[b, :] = rec.dsat_max[1:]
+        o_j[b] = j
+        o_state[b, :] = last
+        o_delta[b] = d_last
+
+
+def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, states0: np.ndarray,
+              deltas0: np.ndarray, out: BatchOut) -> None:
+    """:func:`run` with :class:`Metrics` for every row ``b`` of ``states0`` (B, N+3) and ``deltas0`` (B,), in
+    parallel, into ``out`` (:class:`BatchOut`).
+
+    ``cparams`` (B, P) or (1, P): one parameter row per run or one for all. Path reference, Eq. (28), the plain
+    command and completion / timeout / jackknife termination only.
+    """
+    if ref.exact or not model.rate_limited or stop.fixed:
+        raise ValueError("run_batch: path reference, rate-limited actuator and completion / timeout termination only")
+    _batch(model, ref, stop, PLAIN, cparams, states0, deltas0, *out)
+
+
+def trace(model: Model, ref: Reference, cparams: np.ndarray, state0: np.ndarray, steps: int,
+          command: Command = PLAIN, cos_jk: float = NO_JACKKNIFE, delta0: float | None = None):
+    """Fixed-step run: ``steps`` Euler steps (fewer if it jackknifes), recording ``e_y`` and the steering.
+
+    Parameters
+    ----------
+    model, ref : Model, Reference
+    cparams : array
+        Controller parameter vector.
+    state0 : array
+        ``[x0, y0, theta_0..theta_N]`` (m, rad).
+    steps : int
+        Number of Euler steps.
+    command : Command
+        Scaling and delay of the steering command (default: none).
+    cos_jk : float
+        ``cos psi_jk``; default :data:`NO_JACKKNIFE`.
+    delta0 : float, optional
+        Steering angle before the first step, rad; default ``command.delta_ref``.
+
+    Returns
+    -------
+    tuple
+        ``(e_y (m), delta - delta_ref (rad), last state)``; the series have one entry per step taken.
+    """
+    steps = int(steps)
+    rec = Trace(np.zeros(steps), np.zeros(steps))
+    stop = Stop(float(cos_jk), 0.0, 0.0, steps, True)
+    d0 = command.delta_ref if delta0 is None else delta0
+    last, k, _, _, _ = run(model, ref, stop, command, cparams, np.ascontiguousarray(state0, dtype=np.float64), d0,
+                           rec)
+    return rec.e_y[:k], rec.delta[:k], last
