@@ -234,17 +234,22 @@ class _Runner:
         self.x_end = self._final(x_eq[None, :])[1][0]
 
     def _final(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        states = absolute_from_error(X, self.L, self.ref, self.cfg.run.reverse)
-        d0 = np.clip(self.model.delta_cmd(X), -math.radians(self.cfg.limits.delta_max_deg),
-                     math.radians(self.cfg.limits.delta_max_deg))
+        n = self.cfg.N + 2
+        states = absolute_from_error(X[:, :n], self.L, self.ref, self.cfg.run.reverse)
+        dmax = math.radians(self.cfg.limits.delta_max_deg)
+        # with a steering state the run starts from the sampled steering angle, else from the command
+        d0 = np.clip(X[:, n] if self.model.steering_state else self.model.delta_cmd(X), -dmax, dmax)
         res = simulate_batch(self.cfg, self.path, states, deltas0=d0)
-        return res.status, error_from_absolute(res.final_state, self.L, self.kappa, self.cfg.run.reverse)
+        final = error_from_absolute(res.final_state, self.L, self.kappa, self.cfg.run.reverse)
+        if self.model.steering_state:
+            final = np.column_stack([final, res.final_delta])
+        return res.status, final
 
     def __call__(self, X: np.ndarray, desc: str = "runs") -> np.ndarray:
         """Class codes (CONVERGED / JACKKNIFED / TIMEOUT) of the runs from error states ``X`` (B, N+2)."""
         X = np.atleast_2d(X)
         out = np.full(X.shape[0], JACKKNIFED, dtype=np.int64)
-        ok = np.all(np.abs(X[:, 2:]) < self.psi_jk * 0.999, axis=1)  # already jackknifed otherwise
+        ok = np.all(np.abs(X[:, 2:self.cfg.N + 2]) < self.psi_jk * 0.999, axis=1)  # already jackknifed otherwise
         idx = np.flatnonzero(ok)
         chunk = 256
         bar = None
@@ -317,10 +322,14 @@ class ROAResult:
     wall_time_s: float
 
     def _psi(self, v: np.ndarray) -> list:
-        return [float(a) for a in v[2:][::-1]]  # state order psi_N..psi_1 -> psi_1..psi_N
+        n = len(self.names) - (1 if self.names[-1] == "delta" else 0)
+        return [float(a) for a in v[2:n][::-1]]  # state order psi_N..psi_1 -> psi_1..psi_N
 
     def _extent(self, v: np.ndarray) -> dict:
-        return dict(e_y_m=float(v[0]), e_theta_rad=float(v[1]), psi_rad=self._psi(v))
+        out = dict(e_y_m=float(v[0]), e_theta_rad=float(v[1]), psi_rad=self._psi(v))
+        if self.names[-1] == "delta":  # the steering angle is a state (actuator lag)
+            out["delta_rad"] = float(v[-1])
+        return out
 
     @property
     def inside(self) -> np.ndarray:
@@ -404,8 +413,9 @@ def estimate_roa(cfg: Config, equilibrium: str = "straight", kappa: float = DEFA
     lyap = lyapunov_estimate(model, k, x_eq, starts=starts, samples=verify_samples, seed=seed)
     run = _Runner(cfg, model, k, x_eq, progress)
     n = x_eq.size
-    psi_room = math.radians(cfg.limits.psi_jackknife_deg) * 0.99 - np.abs(x_eq[2:])
-    amax = np.array([2.0, 1.5, *psi_room])
+    psi_room = math.radians(cfg.limits.psi_jackknife_deg) * 0.99 - np.abs(x_eq[2:cfg.N + 2])
+    delta_room = [math.radians(cfg.limits.delta_max_deg) - abs(x_eq[-1])] if model.steering_state else []
+    amax = np.array([2.0, 1.5, *psi_room, *delta_room])
     sim_ext = _axis_extents(run, amax)
     cert = lyap.axis_extent()
     half = np.maximum(2.0 * sim_ext, 1.5 * cert)

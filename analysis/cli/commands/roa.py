@@ -43,7 +43,8 @@ def run(args) -> int:
 
     def fmt(e):
         return (f"e_y {e['e_y_m'] * 1e3:.3g} mm, e_theta {e['e_theta_rad'] * 1e3:.3g} mrad, "
-                + ", ".join(f"psi_{i + 1} {v * 1e3:.3g} mrad" for i, v in enumerate(e["psi_rad"])))
+                + ", ".join(f"psi_{i + 1} {v * 1e3:.3g} mrad" for i, v in enumerate(e["psi_rad"]))
+                + (f", delta {e['delta_rad'] * 1e3:.3g} mrad" if "delta_rad" in e else ""))
 
     print(f"BS-RVH region of attraction, {args.equilibrium} equilibrium, N = {cfg.N} "
           f"(kappa = {det['kappa_inv_m']:.5g} 1/m)")
