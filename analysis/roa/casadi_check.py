@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute
 from analysis.model.controllers.bsrvh import pack_bsrvh

@@ -26,6 +26,8 @@ Examples
 >>> res = simulate(cfg, builtin_path("straight", cfg.run.path_ds_m))
 >>> res.metrics.status, res.metrics.rmse_y_m < 1e-3
 ('completed', True)
+>>> simulate(cfg, "straight").metrics.rmse_y_m == res.metrics.rmse_y_m  # a path name works too
+True
 """
 
 from __future__ import annotations
@@ -98,8 +100,16 @@ def loop_model(cfg: Config, code: int = 0) -> Model:
                  rate_limited=True)
 
 
-def make_setup(cfg: Config, path: ReferencePath, controller: str = "bsrvh") -> SimSetup:
-    """Pack a configuration, a path and a controller name for the compiled loop."""
+def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh") -> SimSetup:
+    """Pack a configuration, a path and a controller name for the compiled loop.
+
+    ``path`` is a :class:`ReferencePath` or a path spec for :func:`analysis.config.paths.resolve_path`
+    (a built-in name such as ``"circular"``, or a CSV file), resampled at ``cfg.run.path_ds_m``.
+    """
+    if isinstance(path, str):
+        from analysis.config.paths import resolve_path
+
+        path = resolve_path(path, cfg.run.path_ds_m)
     spec = controller_spec(controller)
     m = loop_model(cfg, spec.code)
     t_max = min(cfg.run.t_max_s, cfg.run.t_max_factor * path.length / abs(cfg.run.v0_m_s))
@@ -200,14 +210,15 @@ class SimResult:
         return plot_run(self, out_png)
 
 
-def simulate(cfg: Config, path: ReferencePath, controller: str = "bsrvh", initial_state: np.ndarray | None = None,
+def simulate(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh", initial_state: np.ndarray | None = None,
              delta0: float = 0.0) -> SimResult:
     """Simulate one run and record its full time series.
 
     Parameters
     ----------
     cfg : Config
-    path : ReferencePath
+    path : ReferencePath or str
+        The reference, or a built-in name / CSV file resolved at ``cfg.run.path_ds_m`` (``"circular"``).
     controller : str
         A name from :data:`analysis.model.controllers.CONTROLLERS`.
     initial_state : array, optional
@@ -277,7 +288,7 @@ class BatchResult:
                     steps=self.steps.tolist())
 
 
-def simulate_batch(cfg: Config, path: ReferencePath, initial_states: np.ndarray | None = None,
+def simulate_batch(cfg: Config, path: ReferencePath | str, initial_states: np.ndarray | None = None,
                    cparams: np.ndarray | None = None, controller: str = "bsrvh",
                    deltas0: np.ndarray | None = None) -> BatchResult:
     """Run many simulations at once (parallel over runs), metrics only.

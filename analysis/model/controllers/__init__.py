@@ -64,8 +64,8 @@ def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, 
             errs: np.ndarray, stage: np.ndarray) -> float:
     """Dispatch to the controller with ``code``; returns delta_cmd (rad) before Eq. (28).
 
-    Inlined (``inline="always"``, numba IR level) into the simulation loops, as are ``_sample``
-    and :func:`bsrvh_law`: a call between separately compiled numba functions marshals every
+    Inlined (``inline="always"``, numba IR level) into the one simulation loop (analysis/sim/loop.py), as is
+    :func:`bsrvh_law`: a call between separately compiled numba functions marshals every
     array argument and updates its reference count, which cost ~70 % of a BS-RVH step in the
     parallel batch (540 -> 170 ns per state-step, benchmarks/bench.py; docs/performance.md).
     """
