@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.model.kernel import wrap_angles
+
 __all__ = ["BoundsReport", "StageBounds", "trajectory_bounds", "DEFAULT_WINDOW_S"]
 
 #: Eq. (20) must hold on the Euler trajectory to this (rad), i.e. to round-off.
@@ -120,10 +122,6 @@ class BoundsReport:
         return fig
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.arctan2(np.sin(a), np.cos(a))
-
-
 def _trailing_max(w: np.ndarray, W: int) -> np.ndarray:
     """``out[k] = max(w[k-W:k])`` for k >= W, nan before (O(n) with a sliding window via strides)."""
     out = np.full(w.size + 1, np.nan)
@@ -146,7 +144,7 @@ def trajectory_bounds(res, window_s: float = DEFAULT_WINDOW_S) -> BoundsReport:
     for i in range(1, N + 1):
         K = float(setup.cparams[2 + i]) if setup.controller == "bsrvh" else float("nan")
         e = res.e_psi[:, i]
-        psi_d_dot = _wrap(np.diff(res.psi_d[:, i])) / dt  # forward difference, k = 0..n-2
+        psi_d_dot = wrap_angles(np.diff(res.psi_d[:, i])) / dt  # forward difference, k = 0..n-2
         if i == 1:
             actual_prev = setup.v0 / L[0] * np.tan(res.delta)
         else:
@@ -154,7 +152,7 @@ def trajectory_bounds(res, window_s: float = DEFAULT_WINDOW_S) -> BoundsReport:
         d_prev = res.theta_dot_d[:, i - 1] - actual_prev
         d_prev_sat = res.d_sat[:, i - 1] if i > 1 else np.zeros(n)
         w = np.abs(psi_d_dot) + np.abs(d_prev[:-1])
-        resid = _wrap(e[1:] - ((1 - K * dt) * e[:-1] + dt * (psi_d_dot + d_prev[:-1])))
+        resid = wrap_angles(e[1:] - ((1 - K * dt) * e[:-1] + dt * (psi_d_dot + d_prev[:-1])))
         eq20_residual = float(np.max(np.abs(resid))) if resid.size else 0.0
         wbar = _trailing_max(w, W)[:n]  # wbar[k] = max w[k-W:k]
         a = (1.0 - K * dt) ** W

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from analysis.model.kernel import wrap_angles
 from numba import njit
 
 __all__ = ["absolute_from_error", "arc_pose", "error_from_absolute", "project"]
@@ -85,5 +87,5 @@ def error_from_absolute(states: np.ndarray, L: np.ndarray, kappa: float, reverse
         out[b, 1] = math.atan2(math.sin(thr - beta), math.cos(thr - beta))
     for i in range(N, 0, -1):
         d = th[:, i - 1] - th[:, i]
-        out[:, 2 + N - i] = np.arctan2(np.sin(d), np.cos(d))
+        out[:, 2 + N - i] = wrap_angles(d)
     return out

@@ -49,6 +49,18 @@ def wrap(a: float) -> float:
     return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
+def wrap_angles(a) -> np.ndarray:
+    """Eq. (1) on arrays: ``atan2(sin a, cos a)`` elementwise, rad (the numpy counterpart of :func:`wrap`).
+
+    Examples
+    --------
+    >>> wrap_angles(np.array([3 * math.pi / 2, -0.5])).round(6).tolist()
+    [-1.570796, -0.5]
+    """
+    a = np.asarray(a, dtype=float)
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
 @njit(cache=True, error_model="numpy")
 def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray,
                    trig: np.ndarray) -> None:

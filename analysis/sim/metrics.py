@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.model.kernel import wrap_angles
+
 __all__ = ["RunMetrics", "STATUS_NAMES", "SteeringChatter", "metrics_from_series", "oscillation_decay_rate",
            "steering_chatter"]
 
@@ -78,7 +80,7 @@ def metrics_from_series(e_y: np.ndarray, state: np.ndarray, d_sat: np.ndarray, s
     """
     th = state[:, 2:]
     dpsi = th[:, :-1] - th[:, 1:]
-    psi = np.abs(np.arctan2(np.sin(dpsi), np.cos(dpsi)))
+    psi = np.abs(wrap_angles(dpsi))
     n = int(e_y.size)
     return RunMetrics(
         status=status,

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from analysis.model.controllers import controller_spec
+from analysis.model.kernel import wrap_angles
 from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, TIMEOUT, BatchOut, Model, Reference, Series, \
     Stop, run, run_batch
 from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_series, steering_chatter
@@ -177,7 +178,7 @@ class SimResult:
     def psi(self) -> np.ndarray:
         th = self.state[:, 2:]
         out = np.zeros_like(th)
-        out[:, 1:] = np.arctan2(np.sin(th[:, :-1] - th[:, 1:]), np.cos(th[:, :-1] - th[:, 1:]))
+        out[:, 1:] = wrap_angles(th[:, :-1] - th[:, 1:])
         return out
 
     @property
@@ -259,7 +260,7 @@ def _check_states(a: np.ndarray, setup: SimSetup, name: str) -> None:
     if not np.all(np.isfinite(a)):
         raise ConfigError(f"{name}: every entry must be finite (m, rad)")
     dpsi = a[:, 2:-1] - a[:, 3:]
-    psi = np.abs(np.arctan2(np.sin(dpsi), np.cos(dpsi)))
+    psi = np.abs(wrap_angles(dpsi))
     if np.any(psi >= setup.psi_jk):
         raise ConfigError(f"{name}: hitch angles must be within +-psi_jk = {math.degrees(setup.psi_jk):g} deg")
 
