@@ -1,4 +1,4 @@
-"""Figures (matplotlib, Agg backend): trajectories over the reference path, hitch angles, steering.
+"""Figures (matplotlib; the backend is the caller's: only the CLI chooses one): trajectories over the reference path, hitch angles, steering.
 
 Imported lazily by ``plot()`` methods so that importing the package stays cheap.
 """
@@ -13,9 +13,6 @@ BODY_COLOURS = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:brown", "
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt

@@ -22,6 +22,9 @@ EXPECTED = {"gain_margins.ipynb", "derivation.ipynb", "region_of_attraction.ipyn
 #: BSRVH_NB_TIMEOUT. Under heavy load we saw nbclient wait out the whole limit once for a late IOPub
 #: idle message (the cell had finished), so the limit is kept well below minutes.
 TIMEOUT_S = int(os.environ.get("BSRVH_NB_TIMEOUT", "90"))
+#: Figures (image/png outputs) each notebook must show when executed: a library that switched the backend to
+#: Agg (as plot() once did) leaves these cells without images.
+MIN_FIGURES = {"gain_margins.ipynb": 1, "derivation.ipynb": 0, "region_of_attraction.ipynb": 2}
 
 
 def test_expected_notebooks_exist():
@@ -50,9 +53,11 @@ def test_notebooks_match_generator():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_executes(path, tmp_path):
+def test_notebook_executes(path, tmp_path, monkeypatch):
     from nbclient import NotebookClient
 
+    # the kernel must pick Jupyter's inline backend: an MPLBACKEND left by an in-process CLI test would win
+    monkeypatch.delenv("MPLBACKEND", raising=False)
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=TIMEOUT_S, kernel_name="python3",
                             resources={"metadata": {"path": str(ROOT)}})
@@ -61,4 +66,7 @@ def test_notebook_executes(path, tmp_path):
     took = time.perf_counter() - t0
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors, errors
-    print(f"{path.name}: executed in {took:.1f} s")
+    images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+                 if "image/png" in o.get("data", {}))
+    assert images >= MIN_FIGURES[path.name], f"{path.name}: {images} figures in the outputs"
+    print(f"{path.name}: executed in {took:.1f} s, {images} figures")

@@ -1,6 +1,10 @@
 """The ``bsrvh`` command line. Each subcommand lives in ``analysis/cli/commands/<name>.py``.
 
-Exit codes: 0 success; 1 a check failed (``bsrvh check``); 2 bad input (one-line message on stderr).
+Exit codes: 0 success; 1 a check failed (``bsrvh check``); 2 bad input (one-line message on stderr);
+130 interrupted (Ctrl-C, one line); 141 the reader of standard output went away (``| head``), silently.
+
+The CLI is the only place that chooses a matplotlib backend: it sets ``MPLBACKEND=Agg`` (unless the
+user set one) before any command runs; the library's ``plot()`` methods never choose one.
 
 Examples
 --------
@@ -12,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Sequence
 
@@ -27,11 +32,15 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit code 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        raise ConfigError(f"{self.prog}: {message}")
+        sub = self.prog.removeprefix("bsrvh").strip()  # "bsrvh simulate" -> "simulate"; the top level -> ""
+        raise ConfigError(f"{sub}: {message}" if sub else message)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from analysis import __version__
+
     parser = _Parser(prog="bsrvh", description="Formal analysis of BS-RVH reverse path tracking for N trailers.")
+    parser.add_argument("--version", action="version", version=f"bsrvh {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
@@ -41,18 +50,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
+    os.environ.setdefault("MPLBACKEND", "Agg")  # files only; worker processes inherit it
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"bsrvh: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader closed the pipe (``bsrvh ... | head``): no traceback, and no second error at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
         print(f"bsrvh: error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    except SystemExit as exc:  # --help
+    except SystemExit as exc:  # --help, --version
         return int(exc.code or 0)
+    except KeyboardInterrupt:
+        print("bsrvh: interrupted", file=sys.stderr)
+        return 130
 
 
 def entry() -> None:

@@ -106,9 +106,6 @@ class GainMap:
 
     def plot(self, out_png: str | None = None):
         """Colour: max Re(lambda); black: eigenvalue boundary; dashed: each Routh entry = 0; star: the config."""
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib.colors import TwoSlopeNorm
 

@@ -180,9 +180,6 @@ class Linearization:
 
     def plot(self, out_png: str | None = None):
         """Pole map: full chain (CT) against the reduced Eq. (23)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(4.6, 3.4), dpi=110)

@@ -143,9 +143,6 @@ class ValidationResult:
 
     def plot(self, out_png: str | None = None):
         """Log-log convergence plot (difference vs step) with a slope-1 guide."""
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         import matplotlib.ticker
 

@@ -19,9 +19,6 @@ def plot_slice(res, sl: dict, out_png: str | None = None):
     The solid curve is the certified level ``c`` (full loop with saturations), the dashed one the
     saturation-free level; both are the ellipsoid's section with the slice plane through ``x*``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 

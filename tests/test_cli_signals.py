@@ -1,0 +1,48 @@
+"""CLI conventions: one error prefix, --version, python -m analysis, Ctrl-C and a closed pipe without traceback."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from analysis.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+BSRVH = [sys.executable, "-m", "analysis"]
+
+
+def test_error_prefix_is_not_doubled(capsys):
+    assert main(["simulate"]) == 2  # a subcommand's parser error: before, "bsrvh: error: bsrvh simulate: ..."
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("bsrvh: error: simulate: ") and "error: bsrvh" not in err[0]
+    assert main(["simulate", "--path", "straight", "--bogus"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0] == "bsrvh: error: unrecognized arguments: --bogus"
+
+
+def test_version_and_module_entry():
+    out = subprocess.run([*BSRVH, "--version"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip().startswith("bsrvh ")
+
+
+def test_closed_pipe_is_silent():
+    """``bsrvh path ... --csv | head``: before, a 'Broken pipe' error line and exit 2."""
+    p = subprocess.Popen([*BSRVH, "path", "figure-eight", "--csv"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         cwd=ROOT)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141 and err == ""
+
+
+def test_ctrl_c_gives_one_line_and_130():
+    p = subprocess.Popen([*BSRVH, "roa", "--grid", "61", "--samples", "5000"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, cwd=ROOT)
+    time.sleep(5.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    text = err.decode()
+    assert p.returncode == 130, text[-500:]
+    assert "Traceback" not in text and text.rstrip().splitlines()[-1].strip().endswith("bsrvh: interrupted")
