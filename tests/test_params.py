@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from analysis.config.params import Config, config_reference, load_config
+from analysis.config.params import MAX_STEPS, Config, config_reference, load_config
 
 from analysis.errors import ConfigError
 
@@ -397,7 +397,10 @@ def _cross_field_ok(base: Config, sec: str, name: str, value) -> bool:
     if (sec, name) == ("actuator", "steering_lag_s"):
         return value == 0.0 or value >= base.run.dt_s
     if (sec, name) == ("run", "dt_s"):
-        return base.actuator.steering_lag_s == 0.0 or value <= base.actuator.steering_lag_s
+        return (base.actuator.steering_lag_s == 0.0 or value <= base.actuator.steering_lag_s) and \
+            base.run.t_max_s / value <= MAX_STEPS
+    if (sec, name) == ("run", "t_max_s"):
+        return value / base.run.dt_s <= MAX_STEPS
     return True
 
 

@@ -286,6 +286,8 @@ def _build(merged: Mapping[str, Any]) -> Config:
     if not isinstance(lengths, (list, tuple)) or len(lengths) < 1:
         raise ConfigError(f"vehicle.L_m = {lengths!r}: must be a non-empty list of trailer lengths in (0, 100] m")
     N = len(lengths)
+    if N > MAX_TRAILERS:
+        raise ConfigError(f"vehicle.L_m: has {N} entries; a configuration has 1 to {MAX_TRAILERS} trailers")
     built = {name: _build_section(name, cls, merged.get(name, {}), N) for name, cls in _SECTIONS.items()}
     run: RunSettings = built["run"]
     if run.v0_m_s == 0.0:
@@ -299,6 +301,9 @@ def _build(merged: Mapping[str, Any]) -> Config:
     if max(lim.psi_cmd_max_deg) >= lim.psi_jackknife_deg:
         raise ConfigError(f"limits.psi_cmd_max_deg = {list(lim.psi_cmd_max_deg)}: each must be below "
                           f"limits.psi_jackknife_deg = {lim.psi_jackknife_deg:g} deg")
+    if run.t_max_s / run.dt_s > MAX_STEPS:
+        raise ConfigError(f"run.dt_s = {run.dt_s!r}: run.t_max_s / run.dt_s = {run.t_max_s / run.dt_s:.3g} steps; "
+                          f"at most {MAX_STEPS:.0e} (dt_s >= {run.t_max_s / MAX_STEPS:g} s at t_max_s = {run.t_max_s:g} s)")
     act: Actuator = built["actuator"]
     if 0.0 < act.steering_lag_s < run.dt_s:
         raise ConfigError(f"actuator.steering_lag_s = {act.steering_lag_s!r}: must be 0 (no lag) or in "
@@ -345,18 +350,32 @@ def default_config_dict(N: int = 2) -> dict[str, Any]:
     return tomllib.loads(text)
 
 
+#: Largest configuration file read, bytes (a complete configuration is about 3 kB).
+MAX_CONFIG_BYTES = 1 << 20
+#: Most trailers a configuration may have (the CLI's --trailers range).
+MAX_TRAILERS = 20
+#: Most explicit-Euler steps of one run, ``t_max_s / dt_s`` (the recorded run keeps ~30 doubles per step
+#: and trailer; 1e7 steps of N = 20 stay within a few GiB).
+MAX_STEPS = 10_000_000
+
+
 def _read_toml(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        with open(p, "rb") as fh:  # bounded read: /dev/zero or a huge file must not fill the memory
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"--config {path}: cannot read file ({exc.strerror or exc})") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"--config {path}: larger than {MAX_CONFIG_BYTES // 1024} KiB; a configuration is a few kB")
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ConfigError(f"--config {path}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"--config {path}: malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"--config {path}: malformed TOML: arrays or tables nested too deeply") from None
 
 
 def load_config(path: str | Path | None = None, trailers: int | None = None) -> Config:

@@ -106,7 +106,7 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     cfg: Config = model.cfg
     N = cfg.N
     if not isinstance(kappa, (int, float)) or not math.isfinite(kappa):
-        raise ConfigError(f"--curvature {kappa!r}: must be a finite number (1/m)")
+        raise ConfigError(f"curvature kappa = {kappa!r}: must be a finite number (1/m)")
     v0 = cfg.run.v0_m_s
     if not cfg.run.reverse or v0 >= 0:
         raise ConfigError("run.reverse: the linearisation covers reverse driving (v0 < 0) only")
@@ -128,12 +128,12 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     psi = [float(v) for v in psi]
     lim = cfg.limits
     if abs(delta) > math.radians(lim.delta_max_deg):
-        raise ConfigError(f"--curvature {kappa:g}: no unsaturated equilibrium; the steady turn needs "
+        raise ConfigError(f"curvature kappa = {kappa:g} 1/m: no unsaturated equilibrium; the steady turn needs "
                           f"|delta| = {math.degrees(abs(delta)):.1f} deg > delta_max = {lim.delta_max_deg:g} deg "
                           f"(|kappa| must be smaller)")
     for i, (ps, pmax) in enumerate(zip(psi, lim.psi_cmd_max_deg), start=1):
         if abs(ps) > math.radians(min(pmax, lim.psi_jackknife_deg)):
-            raise ConfigError(f"--curvature {kappa:g}: no unsaturated equilibrium; the steady turn needs "
+            raise ConfigError(f"curvature kappa = {kappa:g} 1/m: no unsaturated equilibrium; the steady turn needs "
                               f"|psi_{i}| = {math.degrees(abs(ps)):.1f} deg > psi_cmd_max = {pmax:g} deg")
     x = (float(e_y), 0.0, *psi[::-1]) + ((float(delta),) if model.steering_state else ())
     res = model.f(np.array(x), kappa, saturated=False)
