@@ -12,14 +12,15 @@ It prints three Markdown tables:
     with the default 12 m clothoids and with 8 m ones;
 (c) a curvature step (clothoid length 0.05 m, i.e. no transition), the failure mode a new user meets.
 
-The clothoid lengths are the module constants of :mod:`analysis.config.paths` (monkeypatched here, restored on
-exit); nothing else of the default configuration changes. Runtime: well under a minute once numba's
+The clothoid length is ``PathDimensions.clothoid_m`` (:mod:`analysis.config.methods`), changed with
+:func:`dataclasses.replace` and passed to :func:`~analysis.config.paths.builtin_path`; nothing else of the
+default configuration changes. Runtime: well under a minute once numba's
 cache is warm.
 """
 
 from __future__ import annotations
 
-import contextlib
+import dataclasses
 import math
 import sys
 import time
@@ -29,33 +30,24 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import analysis.config.paths as P  # noqa: E402
+from analysis.config.methods import PathDimensions  # noqa: E402
 from analysis.config.params import load_config  # noqa: E402
-from analysis.config.paths import builtin_path  # noqa: E402
+from analysis.config.paths import DEFAULT_DIMENSIONS, builtin_path  # noqa: E402
 from analysis.sim.simulate import simulate  # noqa: E402
 
 CURVED = ("s-curve", "circular", "figure-eight")
 CLOTHOIDS_M = (6.0, 8.0, 10.0, 12.0, 15.0, 20.0)
 DS_M = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
 STEP_CLOTHOID_M = 0.05
-NAMES = ("CLOTHOID_M", "S_CLOTHOID_M", "C_CLOTHOID_M", "F_CLOTHOID_M")
 
 
-@contextlib.contextmanager
-def clothoid_length(c: float):
-    """Every transition of every built-in path ``c`` m long, for the duration of the block."""
-    saved = {n: getattr(P, n) for n in NAMES}
-    try:
-        for n in NAMES:
-            setattr(P, n, c)
-        yield
-    finally:
-        for n, v in saved.items():
-            setattr(P, n, v)
+def clothoid_length(c: float) -> PathDimensions:
+    """The default path dimensions with every transition of every built-in path ``c`` m long."""
+    return dataclasses.replace(DEFAULT_DIMENSIONS, clothoid_m=c)
 
 
-def run(cfg, name: str) -> dict:
-    path = builtin_path(name, cfg.run.path_ds_m)
+def run(cfg, name: str, dims: PathDimensions = DEFAULT_DIMENSIONS) -> dict:
+    path = builtin_path(name, cfg.run.path_ds_m, dims)
     res = simulate(cfg, path)
     m = res.metrics
     psi_max = np.radians(cfg.limits.psi_cmd_max_deg)
@@ -100,9 +92,9 @@ def table_a(cfg, clothoids=CLOTHOIDS_M, paths=CURVED, ds: float | None = None) -
     out = ["| clothoid [m] | path | status | RMSE_y [m] | abs psi_1 / psi_2 max [deg] | C_path [%] | max abs d_sat [rad/s] |",
            "|---:|---|---|---:|---:|---:|---:|"]
     for c in clothoids:
-        with clothoid_length(c):
-            for name in paths:
-                out.append(f"| {c:g} | {name} | {cells(r := run(cfg, name))} | {r['dsat']:.3g} |")
+        dims = clothoid_length(c)
+        for name in paths:
+            out.append(f"| {c:g} | {name} | {cells(r := run(cfg, name, dims))} | {r['dsat']:.3g} |")
     return out
 
 
@@ -116,13 +108,13 @@ def table_b(cfg) -> list[str]:
            "C_path [%] | G kappa ds [deg] | max step of delta_cmd [deg] | steps at the rate limit [%] |",
            "|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
     for c in (12.0, 8.0):
-        with clothoid_length(c):
-            for ds in DS_M:
-                cfg_ds = at_resolution(cfg, ds)
-                r = run(cfg_ds, "circular")
-                pred = min(math.degrees(G * r["kmax"] * ds), 2 * cfg.limits.delta_max_deg)
-                out.append(f"| {c:g} | {ds:g} | {cfg_ds.run.window_points} | {cells(r)} | {pred:.1f} | "
-                           f"{r['dcmd_max_deg']:.1f} | {r['rate_limited_pct']:.0f} |")
+        dims = clothoid_length(c)
+        for ds in DS_M:
+            cfg_ds = at_resolution(cfg, ds)
+            r = run(cfg_ds, "circular", dims)
+            pred = min(math.degrees(G * r["kmax"] * ds), 2 * cfg.limits.delta_max_deg)
+            out.append(f"| {c:g} | {ds:g} | {cfg_ds.run.window_points} | {cells(r)} | {pred:.1f} | "
+                       f"{r['dcmd_max_deg']:.1f} | {r['rate_limited_pct']:.0f} |")
     return out
 
 
@@ -130,10 +122,10 @@ def table_c(cfg) -> list[str]:
     out = ["| path | status | RMSE_y [m] | abs psi_1 / psi_2 max [deg] | C_path [%] | "
            "max abs psi_1,d / psi_1,max, psi_2,d / psi_2,max | max abs d_sat [rad/s] |",
            "|---|---|---:|---:|---:|---:|---:|"]
-    with clothoid_length(STEP_CLOTHOID_M):
-        for name in CURVED:
-            r = run(cfg, name)
-            out.append(f"| {name} | {cells(r)} | {' / '.join(f'{v:.2f}' for v in r['psi_d'])} | {r['dsat']:.3g} |")
+    dims = clothoid_length(STEP_CLOTHOID_M)
+    for name in CURVED:
+        r = run(cfg, name, dims)
+        out.append(f"| {name} | {cells(r)} | {' / '.join(f'{v:.2f}' for v in r['psi_d'])} | {r['dsat']:.3g} |")
     return out
 
 

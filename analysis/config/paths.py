@@ -23,10 +23,11 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
+from analysis.config.methods import PathDimensions
 from analysis.errors import ConfigError
 
-__all__ = ["BUILTIN_PATHS", "ReferencePath", "Segment", "builtin_path", "from_profile", "load_csv_path",
-           "path_from_waypoints"]
+__all__ = ["BUILTIN_PATHS", "DEFAULT_DIMENSIONS", "ReferencePath", "Segment", "builtin_path", "from_profile",
+           "load_csv_path", "path_from_waypoints"]
 
 
 @dataclass(frozen=True)
@@ -125,19 +126,22 @@ def from_profile(name: str, segments: list[Segment], ds: float, x0: float = 0.0,
 
 
 # --- Built-in path dimensions (docs/paths.md explains each number) -------------------------------
+#: The default dimensions; the module-level names below are read from it (the numbers live in
+#: :class:`analysis.config.methods.PathDimensions` only).
+DEFAULT_DIMENSIONS = PathDimensions()
 #: Straight path length, m.
-STRAIGHT_LENGTH_M = 60.0
+STRAIGHT_LENGTH_M = DEFAULT_DIMENSIONS.straight_length_m
 #: One clothoid length (m) for every curvature transition of every path (docs/paths.md, sensitivity).
-CLOTHOID_M = 12.0
-#: Radii (m) from the on-axle equilibrium psi_2 = atan(L_2 / R_2) set to Table 2's BS-RVH |psi_2|max:
-#: S-curve 8.82 deg, circular 9.16 deg, figure-eight 5.58 deg (with L_2 = 2.50 m).
-S_RADIUS_M, C_RADIUS_M, F_RADIUS_M = 16.1, 15.5, 25.6
+CLOTHOID_M = DEFAULT_DIMENSIONS.clothoid_m
+#: Radii (m) of the S-curve, circular and figure-eight arcs (:class:`PathDimensions`).
+S_RADIUS_M, C_RADIUS_M, F_RADIUS_M = (DEFAULT_DIMENSIONS.s_radius_m, DEFAULT_DIMENSIONS.c_radius_m,
+                                      DEFAULT_DIMENSIONS.f_radius_m)
 #: S-curve: turn per arc (deg) and straight lead-in / lead-out (m).
-S_TURN_DEG, S_LEAD_M = 90.0, 15.0
+S_TURN_DEG, S_LEAD_M = DEFAULT_DIMENSIONS.s_turn_deg, DEFAULT_DIMENSIONS.s_lead_m
 #: Circular: turn (deg) and straight lead-in (m).
-C_TURN_DEG, C_LEAD_M = 360.0, 10.0
+C_TURN_DEG, C_LEAD_M = DEFAULT_DIMENSIONS.c_turn_deg, DEFAULT_DIMENSIONS.c_lead_m
 #: Figure-eight: half-angle between the two diagonals (deg).
-F_HALF_ANGLE_DEG = 45.0
+F_HALF_ANGLE_DEG = DEFAULT_DIMENSIONS.f_half_angle_deg
 S_CLOTHOID_M = C_CLOTHOID_M = F_CLOTHOID_M = CLOTHOID_M
 
 
@@ -150,64 +154,76 @@ def _turn(radius: float, turn_deg: float, clothoid: float, sign: float) -> list[
     return [Segment(clothoid, 0.0, k), Segment(arc, k, k), Segment(clothoid, k, 0.0)]
 
 
-def _straight() -> list[Segment]:
-    return [Segment(STRAIGHT_LENGTH_M, 0.0, 0.0)]
+def _straight(d: PathDimensions) -> list[Segment]:
+    return [Segment(d.straight_length_m, 0.0, 0.0)]
 
 
-def _s_curve() -> list[Segment]:
-    k = 1.0 / S_RADIUS_M
-    arc = math.radians(S_TURN_DEG) * S_RADIUS_M - S_CLOTHOID_M  # in: half clothoid, reversal: two halves
-    return [Segment(S_LEAD_M, 0.0, 0.0), Segment(S_CLOTHOID_M, 0.0, k), Segment(arc, k, k),
-            Segment(2 * S_CLOTHOID_M, k, -k), Segment(arc, -k, -k), Segment(S_CLOTHOID_M, -k, 0.0),
-            Segment(S_LEAD_M, 0.0, 0.0)]
+def _s_curve(d: PathDimensions) -> list[Segment]:
+    k, c = 1.0 / d.s_radius_m, d.clothoid_m
+    arc = math.radians(d.s_turn_deg) * d.s_radius_m - c  # in: half clothoid, reversal: two halves
+    return [Segment(d.s_lead_m, 0.0, 0.0), Segment(c, 0.0, k), Segment(arc, k, k),
+            Segment(2 * c, k, -k), Segment(arc, -k, -k), Segment(c, -k, 0.0),
+            Segment(d.s_lead_m, 0.0, 0.0)]
 
 
-def _circular() -> list[Segment]:
-    k = 1.0 / C_RADIUS_M
-    arc = math.radians(C_TURN_DEG) * C_RADIUS_M - C_CLOTHOID_M / 2.0
-    return [Segment(C_LEAD_M, 0.0, 0.0), Segment(C_CLOTHOID_M, 0.0, k), Segment(arc, k, k)]
+def _circular(d: PathDimensions) -> list[Segment]:
+    k = 1.0 / d.c_radius_m
+    arc = math.radians(d.c_turn_deg) * d.c_radius_m - d.clothoid_m / 2.0
+    return [Segment(d.c_lead_m, 0.0, 0.0), Segment(d.clothoid_m, 0.0, k), Segment(arc, k, k)]
 
 
-def _figure_eight_lobe(sign: float) -> list[Segment]:
-    return _turn(F_RADIUS_M, 180.0 + 2.0 * F_HALF_ANGLE_DEG, F_CLOTHOID_M, sign)
+def _figure_eight_lobe(d: PathDimensions, sign: float) -> list[Segment]:
+    return _turn(d.f_radius_m, 180.0 + 2.0 * d.f_half_angle_deg, d.clothoid_m, sign)
 
 
-def _figure_eight_diagonal() -> float:
+def _figure_eight_diagonal(d: PathDimensions = DEFAULT_DIMENSIONS) -> float:
     """Half-length of each diagonal so that the symmetric lobes close through the crossing (m)."""
-    lobe = from_profile("lobe", _figure_eight_lobe(-1.0), ds=0.005, theta0=math.radians(F_HALF_ANGLE_DEG))
+    lobe = from_profile("lobe", _figure_eight_lobe(d, -1.0), ds=0.005, theta0=math.radians(d.f_half_angle_deg))
     # A symmetric lobe is mirror-symmetric about its mid-normal (horizontal here): the exit lies
     # on the mirrored diagonal if the entry is at height |dy| / 2 on the first one.
-    return abs(float(lobe.y[-1])) / 2.0 / math.sin(math.radians(F_HALF_ANGLE_DEG))
+    return abs(float(lobe.y[-1])) / 2.0 / math.sin(math.radians(d.f_half_angle_deg))
 
 
-def _figure_eight() -> tuple[list[Segment], float, float, float]:
-    d = _figure_eight_diagonal()
-    phi = math.radians(F_HALF_ANGLE_DEG)
-    segs = [Segment(2 * d, 0.0, 0.0), *_figure_eight_lobe(-1.0), Segment(2 * d, 0.0, 0.0),
-            *_figure_eight_lobe(+1.0)]
+def _figure_eight(d: PathDimensions) -> tuple[list[Segment], float, float, float]:
+    half = _figure_eight_diagonal(d)
+    phi = math.radians(d.f_half_angle_deg)
+    segs = [Segment(2 * half, 0.0, 0.0), *_figure_eight_lobe(d, -1.0), Segment(2 * half, 0.0, 0.0),
+            *_figure_eight_lobe(d, +1.0)]
     # start at the lower-left end of the first diagonal, crossing at the origin
-    return segs, -d * math.cos(phi), -d * math.sin(phi), phi
+    return segs, -half * math.cos(phi), -half * math.sin(phi), phi
 
 
 BUILTIN_PATHS = ("straight", "s-curve", "circular", "figure-eight")
 
 
-def builtin_path(name: str, ds: float) -> ReferencePath:
+def builtin_path(name: str, ds: float, dims: PathDimensions | None = None) -> ReferencePath:
     """One of :data:`BUILTIN_PATHS`, sampled every ``ds`` m.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`BUILTIN_PATHS`.
+    ds : float
+        Sampling step, m.
+    dims : PathDimensions, optional
+        Lengths (m), radii (m) and turns (deg) of the paths; default :data:`DEFAULT_DIMENSIONS`.
 
     Raises
     ------
     ConfigError
-        For an unknown name.
+        For an unknown name, or ``dims`` that is not a :class:`PathDimensions`.
     """
+    d = DEFAULT_DIMENSIONS if dims is None else dims
+    if not isinstance(d, PathDimensions):
+        raise ConfigError(f"dims = {dims!r}: must be an analysis.config.methods.PathDimensions")
     if name == "straight":
-        return from_profile(name, _straight(), ds)
+        return from_profile(name, _straight(d), ds)
     if name == "s-curve":
-        return from_profile(name, _s_curve(), ds)
+        return from_profile(name, _s_curve(d), ds)
     if name == "circular":
-        return from_profile(name, _circular(), ds)
+        return from_profile(name, _circular(d), ds)
     if name == "figure-eight":
-        segs, x0, y0, th0 = _figure_eight()
+        segs, x0, y0, th0 = _figure_eight(d)
         return from_profile(name, segs, ds, x0, y0, th0)
     raise ConfigError(f"--path {name!r}: unknown path; choose one of {', '.join(BUILTIN_PATHS)} or a FILE.csv")
 

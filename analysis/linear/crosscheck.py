@@ -4,6 +4,8 @@
 simulator, with Eq. (28)), the steering gain factor ``k`` about its equilibrium value and the
 delay of ``n`` steps at which the loop diverges (sign of the fitted growth rate of ``|e_y|`` and
 of the steering), and compares them with the exact linear limits of :mod:`analysis.linear.margins`.
+The method's settings (start offset, settling, path step, grids, horizon, perturbation) are
+:class:`analysis.config.methods.CrossCheckSettings`.
 """
 
 from __future__ import annotations
@@ -13,49 +15,50 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.config.methods import CrossCheckSettings
 from analysis.config.params import Config
 from analysis.config.paths import ReferencePath, Segment, from_profile
 from analysis.errors import ConfigError
 from analysis.linear.linearize import Linearization
 from analysis.linear.margins import Margins, _finite, margins
 
-__all__ = ["CrossCheck", "SettledTurn", "crosscheck", "growth_rate", "modified_run_path", "settled_turn",
-           "simulate_modified"]
+__all__ = ["CrossCheck", "CrossCheckSettings", "DEFAULT_SETTINGS", "SettledTurn", "crosscheck", "growth_rate",
+           "modified_run_path", "settled_turn", "simulate_modified"]
+
+#: The default settings of the cross-check: ``CrossCheckSettings()``.
+DEFAULT_SETTINGS = CrossCheckSettings()
 
 
-
-#: Arc length (m) at which the curvature cross-check starts, so that the reference pose lies inside the path.
-ARC_START_M = 0.5
-#: Simulated time (s) for the nominal loop to settle into the simulator's own steady turn (the slow pair
-#: decays at ~0.01 1/s in the Euler simulation: 1500 s leave ~3e-7 of the start error).
-SETTLE_S = 1500.0
-#: Path step (m) and search window (points, 2 m) of the curvature runs: on chords of an arc the reference pose
-#: ripples by the sagitta ds^2 / (8 R) = 8e-7 m at 0.01 m, a floor near the 1e-5 m perturbation; 8e-9 m here.
-TURN_PATH_DS_M, TURN_WINDOW_POINTS = 0.001, 2000
-#: Largest e_y movement (m) over the last 20 s of settling for the turn to count as settled (measured 6.5e-9 m,
-#: the chord ripple; the 10 um perturbation of the cross-check must dominate it).
-SETTLED_TOL_M = 1e-7
+def _checked(settings: CrossCheckSettings | None) -> CrossCheckSettings:
+    """``settings``, default :data:`DEFAULT_SETTINGS`; anything but a CrossCheckSettings is rejected."""
+    if settings is None:
+        return DEFAULT_SETTINGS
+    if not isinstance(settings, CrossCheckSettings):
+        raise ConfigError(f"settings = {settings!r}: must be an analysis.config.methods.CrossCheckSettings")
+    return settings
 
 
-def _turn_cfg(cfg: Config) -> Config:
+def _turn_cfg(cfg: Config, settings: CrossCheckSettings | None = None) -> Config:
     """Settings of the curvature runs: interpolated reference pose on a finely sampled arc."""
-    return cfg.with_overrides({"run": {"interpolate_reference": True, "path_ds_m": TURN_PATH_DS_M,
-                                       "window_points": TURN_WINDOW_POINTS}})
+    s = _checked(settings)
+    return cfg.with_overrides({"run": {"interpolate_reference": True, "path_ds_m": s.turn_path_ds_m,
+                                       "window_points": s.turn_window_points}})
 
 
-def modified_run_path(cfg: Config, horizon_s: float, kappa: float = 0.0) -> ReferencePath:
-    """The path of :func:`simulate_modified`: a line (``kappa = 0``) or an arc long enough for ``horizon_s``."""
-    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0 + ARC_START_M
+def modified_run_path(cfg: Config, horizon_s: float, kappa: float = 0.0,
+                      settings: CrossCheckSettings | None = None) -> ReferencePath:
+    """The path of :func:`simulate_modified`: a line (``kappa = 0``) or an arc long enough for ``horizon_s`` (s)."""
+    length = abs(cfg.run.v0_m_s) * horizon_s + 20.0 + _checked(settings).arc_start_m
     name = "straight-long" if kappa == 0.0 else "arc-long"
     return from_profile(name, [Segment(length, kappa, kappa)], cfg.run.path_ds_m)
 
 
-def _arc_state(cfg: Config, x: np.ndarray, kappa: float) -> np.ndarray:
+def _arc_state(cfg: Config, x: np.ndarray, kappa: float, settings: CrossCheckSettings | None = None) -> np.ndarray:
     """Simulator state ``[x0, y0, theta_0..N]`` for error state ``x`` with the last axle's reference at arc length
-    :data:`ARC_START_M` of an arc of curvature ``kappa`` that starts at the origin along +x."""
+    ``settings.arc_start_m`` of an arc of curvature ``kappa`` that starts at the origin along +x."""
     from analysis.model.closed_loop import absolute_from_error, arc_pose
 
-    ref = arc_pose(kappa, ARC_START_M)
+    ref = arc_pose(kappa, _checked(settings).arc_start_m)
     L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
     return absolute_from_error(np.asarray(x, dtype=float), L, ref, cfg.run.reverse)[0]
 
@@ -88,24 +91,36 @@ class SettledTurn:
     residual_m: float  # max |e_y - final e_y| over the last 20 s of settling
 
 
-def settled_turn(cfg: Config, kappa: float, settle_s: float = SETTLE_S) -> SettledTurn:
+def settled_turn(cfg: Config, kappa: float, settings: CrossCheckSettings | None = None) -> SettledTurn:
     """Run the nominal loop (interpolated reference pose) from the CT steady turn until it settles.
 
     Euler in absolute coordinates moves the steady turn by O(dt) from the continuous-time one
     (``e_y`` by about 0.2 mm at the paper's point): a perturbation analysis of the simulator must
     start from, and measure against, the simulator's own fixed point.
+
+    Parameters
+    ----------
+    kappa : float
+        Curvature of the turn, 1/m.
+    settings : CrossCheckSettings, optional
+        ``settle_s`` (s), ``settled_tol_m`` (m), the path step and window; default :data:`DEFAULT_SETTINGS`.
+
+    Raises
+    ------
+    ConfigError
+        If the loop does not settle within ``settings.settled_tol_m``.
     """
     from analysis.model.closed_loop import error_from_absolute
     from analysis.linear.linearize import find_equilibrium
 
-    if not (math.isfinite(settle_s) and settle_s >= 100.0):
-        raise ConfigError(f"settle_s = {settle_s!r}: must be a finite time >= 100 s")
-    cfg = _turn_cfg(cfg)
+    s = _checked(settings)
+    settle_s = s.settle_s
+    cfg = _turn_cfg(cfg, s)
     eq = find_equilibrium(cfg, kappa)
     L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
-    path = modified_run_path(cfg, settle_s, kappa)
+    path = modified_run_path(cfg, settle_s, kappa, s)
     x_ct = np.array(eq.x, dtype=float)
-    s0 = _arc_state(cfg, x_ct, kappa)
+    s0 = _arc_state(cfg, x_ct, kappa, s)
     steps = int(round(settle_s / cfg.run.dt_s))
     tail = int(round(20.0 / cfg.run.dt_s))
     e_y, d, last = _run(cfg, path, s0, steps, 1.0, 0, float(eq.delta_rad))
@@ -113,17 +128,21 @@ def settled_turn(cfg: Config, kappa: float, settle_s: float = SETTLE_S) -> Settl
         raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop does not settle into a steady turn")
     x_last = error_from_absolute(last[None, :], L, kappa, cfg.run.reverse)[0]
     residual = float(np.max(np.abs(e_y[-tail:] - e_y[-1])))
-    if residual > SETTLED_TOL_M:
+    if residual > s.settled_tol_m:
         raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop still moves by {residual:.3g} m after "
-                          f"{settle_s:g} s (needs <= {SETTLED_TOL_M:g} m); no steady turn to perturb")
+                          f"{settle_s:g} s (needs <= {s.settled_tol_m:g} m); no steady turn to perturb")
     return SettledTurn(kappa=float(kappa), x=x_last, delta_rad=float(eq.delta_rad + d[-1]), x_ct=x_ct,
                        delta_ct_rad=float(eq.delta_rad), residual_m=residual)
 
 
-def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float = 240.0,
-                      e_y0_m: float = 1e-5, path: ReferencePath | None = None,
-                      turn: SettledTurn | None = None) -> tuple[np.ndarray, np.ndarray]:
+def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, horizon_s: float | None = None,
+                      e_y0_m: float | None = None, path: ReferencePath | None = None,
+                      turn: SettledTurn | None = None,
+                      settings: CrossCheckSettings | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Nonlinear run with a scaled and/or delayed steering command, about a steady state.
+
+    ``horizon_s`` (s) and ``e_y0_m`` (m) default to those of ``settings`` (default :data:`DEFAULT_SETTINGS`),
+    which also gives the start offset and the path step of the curvature runs.
 
     Returns ``(e_y - e_y*, delta - delta*)``: lateral error (m) and applied steering angle (rad) per
     step, relative to the steady state (zero on the straight path). The series is cut at a jackknife.
@@ -142,13 +161,16 @@ def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, hori
     """
     from analysis.sim.simulate import default_initial_state, make_setup
 
+    st = _checked(settings)
+    horizon_s = st.horizon_s if horizon_s is None else horizon_s
+    e_y0_m = st.e_y0_m if e_y0_m is None else e_y0_m
     kappa = 0.0 if turn is None else turn.kappa
     if turn is not None:
-        cfg = _turn_cfg(cfg)
+        cfg = _turn_cfg(cfg, st)
     if path is None:
-        path = modified_run_path(cfg, horizon_s, kappa)
-    elif turn is not None and abs(path.s[1] - path.s[0] - TURN_PATH_DS_M) > 1e-9:
-        raise ConfigError(f"path: the curvature runs need a {TURN_PATH_DS_M:g} m path step "
+        path = modified_run_path(cfg, horizon_s, kappa, st)
+    elif turn is not None and abs(path.s[1] - path.s[0] - st.turn_path_ds_m) > 1e-9:
+        raise ConfigError(f"path: the curvature runs need a {st.turn_path_ds_m:g} m path step "
                           "(use modified_run_path(_turn_cfg(cfg), ...))")
     steps = int(round(horizon_s / cfg.run.dt_s))
     if turn is None:
@@ -158,10 +180,10 @@ def simulate_modified(cfg: Config, gain: float = 1.0, delay_steps: int = 0, hori
         return e_y, d
     x0 = turn.x.copy()
     x0[0] += e_y0_m
-    e_y, d, _ = _run(cfg, path, _arc_state(cfg, x0, kappa), steps, gain, delay_steps, turn.delta_rad)
+    e_y, d, _ = _run(cfg, path, _arc_state(cfg, x0, kappa, st), steps, gain, delay_steps, turn.delta_rad)
     # the same run without the perturbation: the sampled arc forces a tiny ripple (chords, ~1e-8 m) that the
     # difference removes, leaving the perturbation's own response
-    e_y_0, d_0, _ = _run(cfg, path, _arc_state(cfg, turn.x, kappa), steps, gain, delay_steps, turn.delta_rad)
+    e_y_0, d_0, _ = _run(cfg, path, _arc_state(cfg, turn.x, kappa, st), steps, gain, delay_steps, turn.delta_rad)
     k = min(e_y.size, e_y_0.size)
     return e_y[:k] - e_y_0[:k], d[:k] - d_0[:k]
 
@@ -206,30 +228,34 @@ class CrossCheck:
                     delay_margin_linear_s=self.delay_margin_linear_s, horizon_s=self.horizon_s, e_y0_m=self.e_y0_m)
 
 
-#: Gains tested (geometric grid from 1 to 1.5x the Euler-linear limit) before a simulated gain limit is bisected.
-GRID_POINTS = 12
-#: Gains between the bisected limit (x1.01) and the far end that must all diverge for the limit to count.
-VERIFY_POINTS = 24
-
-
-def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizon_s: float = 240.0,
-               e_y0_m: float = 1e-5, iters: int = 12) -> CrossCheck:
+def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None,
+               settings: CrossCheckSettings | None = None) -> CrossCheck:
     """Bisect the gain factor (both sides of 1) and the delay (whole steps) at which the simulation diverges.
 
     At a curvature equilibrium (``lin.kappa != 0``) the runs start from the simulator's own steady turn
     (:func:`settled_turn`) on a finely sampled arc with the interpolated reference pose, and the
     signals are the differences to the unperturbed run (:func:`simulate_modified`). A run diverges if
     the fitted growth rate of ``e_y`` or of the steering is not negative.
+
+    Parameters
+    ----------
+    m : Margins, optional
+        The linear margins of ``lin``; computed if not given.
+    settings : CrossCheckSettings, optional
+        Horizon (s), perturbation (m), bisection steps, gain grids and the curvature runs' path;
+        default :data:`DEFAULT_SETTINGS`.
     """
+    st = _checked(settings)
+    horizon_s, e_y0_m, iters = st.horizon_s, st.e_y0_m, st.iters
     m = m or margins(lin)
     kappa = float(lin.kappa)
-    turn = None if kappa == 0.0 else settled_turn(cfg, kappa)
-    path = modified_run_path(cfg if turn is None else _turn_cfg(cfg), horizon_s, kappa)
+    turn = None if kappa == 0.0 else settled_turn(cfg, kappa, st)
+    path = modified_run_path(cfg if turn is None else _turn_cfg(cfg, st), horizon_s, kappa, st)
 
     def stable(gain=1.0, delay=0):
         # both signals: a fast (delay-induced) mode shows in the steering long before it shows in e_y
         return all(growth_rate(s, cfg.run.dt_s, horizon_s) < 0.0
-                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path, turn))
+                   for s in simulate_modified(cfg, gain, delay, horizon_s, e_y0_m, path, turn, st))
 
     gains, notes = [], []
     for k_lin in m.gain_interval_dt:
@@ -240,7 +266,7 @@ def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizo
         far = k_lin * 1.5 if k_lin > 1 else k_lin / 1.5
         # the verdict along a geometric grid from 1 outwards must switch once (stable -> unstable) for the
         # bisected limit to mean anything; near a saturated (rate-limited) regime it flips back and forth
-        grid = np.geomspace(1.0, far, GRID_POINTS)
+        grid = np.geomspace(1.0, far, st.grid_points)
         verdicts = [stable(float(g)) for g in grid]
         switches = int(np.sum(np.diff(np.array(verdicts, dtype=int)) != 0))
         if not verdicts[0]:
@@ -265,7 +291,7 @@ def crosscheck(cfg: Config, lin: Linearization, m: Margins | None = None, horizo
         # confirm: stable between 1 and just inside, unstable on a dense grid from just outside to the far end
         step = 1.01 if far > 1.0 else 1.0 / 1.01  # outwards, away from the nominal gain 1
         inside = np.geomspace(1.0, k_sim / step, 6)[1:]
-        outside = np.geomspace(k_sim * step, far, VERIFY_POINTS)
+        outside = np.geomspace(k_sim * step, far, st.verify_points)
         bad = [g for g in inside if not stable(float(g))] + [g for g in outside if stable(float(g))]
         if bad:
             gains.append(None)

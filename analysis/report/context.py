@@ -27,14 +27,16 @@ from typing import Any, Callable
 
 import numpy as np
 
+from analysis.config.methods import ROASettings
 from analysis.config.params import Config, load_config
 
 __all__ = ["CARRIED_OVER_LABEL", "CARRIED_OVER_N3", "CURVED", "Context", "GAIN_SCAN", "REFERENCE_RULES", "ROA_SETTINGS", "Report",
            "Section", "carried_over_n3", "eig_text", "estimate_roa", "fmt", "interval_text", "jsonable",
            "linear_cases", "omitted"]
 
-#: Settings of the region-of-attraction runs in the report (smaller than ``bsrvh roa``'s defaults).
-ROA_SETTINGS = dict(grid=15, samples=120, starts=8, verify_samples=8000, seed=0)
+#: Settings of the region-of-attraction runs in the report (smaller than ``bsrvh roa``'s defaults; the other
+#: fields are :class:`~analysis.config.methods.ROASettings`' defaults).
+ROA_SETTINGS = ROASettings(grid=15, samples=120, starts=8, verify_samples=8000, seed=0)
 #: Names of the two reference-point rules, keyed by ``run.interpolate_reference``.
 REFERENCE_RULES = {False: "nearest-sample reference", True: "interpolated reference pose"}
 #: The paper's Table 1 is the N = 2 default; the N = 3 default carries tuned gains. This file holds
@@ -213,9 +215,7 @@ def estimate_roa(cfg: Config, equilibrium: str):
     """Region-of-attraction estimate of ``cfg`` at ``equilibrium`` with the report's :data:`ROA_SETTINGS`."""
     from analysis.roa.estimate import estimate_roa as _estimate
 
-    s = ROA_SETTINGS
-    return _estimate(cfg, equilibrium, grid=s["grid"], samples=s["samples"], seed=s["seed"], progress=False,
-                     starts=s["starts"], verify_samples=s["verify_samples"])
+    return _estimate(cfg, equilibrium, settings=ROA_SETTINGS, progress=False)
 
 
 class Context:

@@ -495,7 +495,9 @@ def _roa(ctx: Context) -> Section:
     sec = Section("roa", title)
     sec.text("Lyapunov inner estimate {V <= c} (quadratic V from the linearisation; c from a CasADi/IPOPT "
              "multi-start NLP on the saturated loop, verified by sampling) against batched simulations from sampled "
-             f"initial states (report settings {ROA_SETTINGS}; `bsrvh roa` uses more). Extents are along each axis "
+             "initial states (report settings "
+             f"{dict((k, getattr(ROA_SETTINGS, k)) for k in ('grid', 'samples', 'starts', 'verify_samples', 'seed'))}"
+             "; `bsrvh roa` uses more). Extents are along each axis "
              "from the equilibrium: e_y shifts the chain sideways, e_theta rotates it about the last axle, psi_i "
              "bends joint i.")
     rows, data = [], {}

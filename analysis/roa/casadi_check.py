@@ -36,6 +36,7 @@ import numpy as np
 from analysis.model.closed_loop import ClosedLoop, absolute_from_error, error_from_absolute
 from analysis.model.controllers.bsrvh import pack_bsrvh
 from analysis.config.params import Config
+from analysis.config.paths import C_RADIUS_M
 from analysis.errors import ConfigError
 
 __all__ = ["ValidationResult", "sympy_jacobian", "cvodes_run", "euler_run", "validate"]
@@ -45,7 +46,7 @@ DEFAULT_DTS = (0.04, 0.02, 0.01, 0.005, 0.0025)
 #: Default horizon of the convergence study, s.
 DEFAULT_HORIZON_S = 10.0
 #: Default test curvature, 1/m (the circular path's arc radius, analysis/config/paths.py).
-DEFAULT_KAPPA = 1.0 / 15.5
+DEFAULT_KAPPA = 1.0 / C_RADIUS_M
 
 
 def sympy_jacobian(N: int, reverse: bool = True):

@@ -16,10 +16,12 @@ Two estimates, held against each other:
 2. **Simulation.** The reference simulator (:func:`analysis.sim.simulate.simulate_batch`: Euler, the
    discrete nearest-point rule, *with* the rate limit) on a 100 m straight line or circle, from
    initial error states placed 0.5 m after the path start, with the initial steering angle equal to
-   the command there (path step 2 mm, see :data:`PATH_DS_M`). A run *converged* if it completed
-   the path with ``e_y`` within 2 mm and every angle within 0.01 rad (:data:`CONVERGED_TOL`) of where the run started *at* ``x*`` ends (the simulator's own
-   steady state, shifted from ``x*`` by O(dt) Euler and O(ds) nearest-point effects); *jackknifed* as in the simulator; every other run
-   (time-out, or completed without settling) counts as *timeout*.
+   the command there (path step 2 mm; these numbers are :class:`~analysis.config.methods.ROASettings`'
+   defaults). A run *converged* if it completed the path with ``e_y`` within 2 mm and every angle
+   within 0.01 rad (``ROASettings.converged_tol``) of where the run started *at* ``x*`` ends (the
+   simulator's own steady state, shifted from ``x*`` by O(dt) Euler and O(ds) nearest-point effects);
+   *jackknifed* as in the simulator; every other run (time-out, or completed without settling) counts
+   as *timeout*.
 
 Axes (from ``x*``): ``e_y`` shifts the whole chain sideways, parallel to the path; ``e_theta``
 rotates the chain rigidly about the last axle; ``psi_i`` bends joint ``i`` only. The certified
@@ -30,29 +32,28 @@ directions, found by a coarse geometric scan and a bisection on the first failur
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 from scipy.linalg import cholesky, solve_continuous_lyapunov
 
 from analysis.model.closed_loop import ClosedLoop, absolute_from_error, arc_pose, error_from_absolute
+from analysis.config.methods import ROASettings
 from analysis.config.params import Config
 from analysis.errors import ConfigError
-from analysis.config.paths import Segment, from_profile
+from analysis.config.paths import C_RADIUS_M, Segment, from_profile
 from analysis.sim.simulate import simulate_batch
 
-__all__ = ["CONVERGED_TOL", "LyapunovEstimate", "ROAResult", "classify", "estimate_roa", "lyapunov_estimate",
-           "vdot_violations"]
+__all__ = ["CONVERGED_TOL", "DEFAULT_SETTINGS", "LyapunovEstimate", "ROAResult", "ROASettings", "classify",
+           "estimate_roa", "lyapunov_estimate", "vdot_violations"]
 
+#: The default settings (sampling sizes, seed, simulated path, convergence tolerance): ``ROASettings()``.
+DEFAULT_SETTINGS = ROASettings()
 #: A completed run converged if its final |e_y| and |angles| differ from the reference end by less (m, rad).
-CONVERGED_TOL = (2e-3, 1e-2)
-#: Path length (m), start offset (m), resampling step (m) and search window (points, 2 m) of the simulations.
-#: ds is finer than the configured 0.01 m: on the circle each reference-point step turns theta_ref by
-#: kappa ds, and at 0.01 m that quantisation alone keeps psi_1 rippling by ~1e-2 rad.
-PATH_LENGTH_M, START_S_M, PATH_DS_M, WINDOW_POINTS = 100.0, 0.5, 0.002, 1000
+CONVERGED_TOL = DEFAULT_SETTINGS.converged_tol
 #: Default curvature of the "curvature" equilibrium, 1/m (the circular path's arc, analysis/config/paths.py).
-DEFAULT_KAPPA = 1.0 / 15.5
+DEFAULT_KAPPA = 1.0 / C_RADIUS_M
 CONVERGED, JACKKNIFED, TIMEOUT = 1, 2, 3
 
 
@@ -144,20 +145,39 @@ def _nlp_min_level(model: ClosedLoop, C: np.ndarray, x_eq: np.ndarray, constrain
     return best, arg, feasible
 
 
-def lyapunov_estimate(model: ClosedLoop, kappa: float, x_eq: np.ndarray, starts: int = 24, samples: int = 40000,
-                      seed: int = 0, Q: np.ndarray | None = None) -> LyapunovEstimate:
+def _settings(settings: ROASettings | None, **overrides: int | None) -> ROASettings:
+    """``settings`` (default :data:`DEFAULT_SETTINGS`) with the ``overrides`` that are not None, validated."""
+    base = DEFAULT_SETTINGS if settings is None else settings
+    if not isinstance(base, ROASettings):
+        raise ConfigError(f"settings = {settings!r}: must be an analysis.config.methods.ROASettings")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return replace(base, **given) if given else base
+
+
+def lyapunov_estimate(model: ClosedLoop, kappa: float, x_eq: np.ndarray, starts: int | None = None,
+                      samples: int | None = None, seed: int | None = None,
+                      Q: np.ndarray | None = None) -> LyapunovEstimate:
     """The Lyapunov inner estimate of the module docstring.
 
     Parameters
     ----------
-    starts : int
+    starts : int, optional
         IPOPT starts per NLP (half from the smallest-``V`` points with ``V' >= 0`` of a pre-scan,
-        half random on shells).
-    samples : int
-        Dense-sampling verification size.
+        half random on shells); default ``ROASettings.starts``.
+    samples : int, optional
+        Dense-sampling verification size; default ``ROASettings.verify_samples``.
+    seed : int, optional
+        Random seed; default ``ROASettings.seed``.
     Q : array, optional
         Lyapunov-equation weight; default identity.
+
+    Raises
+    ------
+    ConfigError
+        A setting out of its range (:class:`~analysis.config.methods.ROASettings`), or a non-Hurwitz loop.
     """
+    s = _settings(None, starts=starts, verify_samples=samples, seed=seed)
+    starts, samples, seed = s.starts, s.verify_samples, s.seed
     n = x_eq.size
     A = model.jacobian(x_eq, kappa)
     if np.max(np.linalg.eigvals(A).real) >= 0:
@@ -216,14 +236,16 @@ def lyapunov_estimate(model: ClosedLoop, kappa: float, x_eq: np.ndarray, starts:
 
 
 class _Runner:
-    """Batched simulator runs from error states on a 100 m line/circle of curvature ``kappa``."""
+    """Batched simulator runs from error states on a line/circle of curvature ``kappa`` (:class:`ROASettings`)."""
 
-    def __init__(self, cfg: Config, model: ClosedLoop, kappa: float, x_eq: np.ndarray, progress: bool):
-        cfg = cfg.with_overrides({"run": {"path_ds_m": PATH_DS_M, "window_points": WINDOW_POINTS}})
+    def __init__(self, cfg: Config, model: ClosedLoop, kappa: float, x_eq: np.ndarray, progress: bool,
+                 settings: ROASettings = DEFAULT_SETTINGS):
+        cfg = cfg.with_overrides({"run": {"path_ds_m": settings.path_ds_m, "window_points": settings.window_points}})
         self.cfg, self.model, self.kappa, self.x_eq = cfg, model, float(kappa), x_eq
-        self.path = from_profile("roa", [Segment(PATH_LENGTH_M, kappa, kappa)], PATH_DS_M)
+        self.tol = settings.converged_tol
+        self.path = from_profile("roa", [Segment(settings.path_length_m, kappa, kappa)], settings.path_ds_m)
         self.L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
-        self.ref = arc_pose(kappa, START_S_M)
+        self.ref = arc_pose(kappa, settings.start_s_m)
         self.psi_jk = math.radians(cfg.limits.psi_jackknife_deg)
         self.progress = progress
         self.runs = 0
@@ -260,7 +282,7 @@ class _Runner:
         for a in range(0, idx.size, chunk):
             sel = idx[a:a + chunk]
             status, final = self._final(X[sel])
-            out[sel] = classify(status, final, self.x_end)
+            out[sel] = classify(status, final, self.x_end, self.tol)
             self.runs += sel.size
             if bar is not None:
                 bar.update(sel.size)
@@ -269,8 +291,12 @@ class _Runner:
         return out
 
 
-def classify(status: np.ndarray, final: np.ndarray, x_end: np.ndarray, tol: tuple = CONVERGED_TOL) -> np.ndarray:
-    """Simulator status + final error states -> CONVERGED / JACKKNIFED / TIMEOUT (module docstring)."""
+def classify(status: np.ndarray, final: np.ndarray, x_end: np.ndarray, tol: tuple | None = None) -> np.ndarray:
+    """Simulator status + final error states -> CONVERGED / JACKKNIFED / TIMEOUT (module docstring).
+
+    ``tol`` is ``(m, rad)``; default :data:`CONVERGED_TOL`.
+    """
+    tol = CONVERGED_TOL if tol is None else tol
     d = np.abs(final - x_end)
     settled = (d[:, 0] < tol[0]) & np.all(d[:, 1:] < tol[1], axis=1)
     return np.where(status == 2, JACKKNIFED, np.where((status == 1) & settled, CONVERGED, TIMEOUT))
@@ -320,6 +346,7 @@ class ROAResult:
     origin: np.ndarray  # which sampler produced each row: 0 slice grid, 1 box, 2 inside the estimate
     runs: int
     wall_time_s: float
+    settings: ROASettings = DEFAULT_SETTINGS
 
     def _psi(self, v: np.ndarray) -> list:
         n = len(self.names) - (1 if self.names[-1] == "delta" else 0)
@@ -362,7 +389,7 @@ class ROAResult:
                 verification_violations=ly.sample_violations, witness=ly.witness.tolist(),
                 conservatism=[float(s / c) if c > 0 else None for s, c in
                               zip(self.simulated_extent, self.lyap.axis_extent())],
-                inside_estimate_samples=int(np.sum(self.inside)), converged_tol_m_rad=list(CONVERGED_TOL),
+                inside_estimate_samples=int(np.sum(self.inside)), converged_tol_m_rad=list(self.settings.converged_tol),
                 simulator_runs=self.runs, wall_time_s=round(self.wall_time_s, 2)),
         )
 
@@ -387,31 +414,45 @@ def _grid_slice(x_eq: np.ndarray, i: int, j: int, hi: float, hj: float, grid: in
     return a, b, X
 
 
-def estimate_roa(cfg: Config, equilibrium: str = "straight", kappa: float = DEFAULT_KAPPA, grid: int = 21,
-                 samples: int = 400, seed: int = 0, progress: bool = True, starts: int = 24,
-                 verify_samples: int = 40000) -> ROAResult:
+def estimate_roa(cfg: Config, equilibrium: str = "straight", kappa: float = DEFAULT_KAPPA,
+                 settings: ROASettings | None = None, progress: bool = True, *, grid: int | None = None,
+                 samples: int | None = None, seed: int | None = None, starts: int | None = None,
+                 verify_samples: int | None = None) -> ROAResult:
     """Both estimates and their consistency about the ``straight`` or ``curvature`` equilibrium.
 
     Parameters
     ----------
-    grid : int
-        Points per side of each 2-D slice grid.
-    samples : int
-        Random initial states: half uniform in a box of twice the simulated extents, half uniform
-        inside the Lyapunov estimate.
+    cfg : Config
+    equilibrium : {"straight", "curvature"}
+    kappa : float
+        Curvature of the ``curvature`` equilibrium, 1/m; default the circular path's arc.
+    settings : ROASettings, optional
+        Sampling sizes, seed, simulated path and convergence tolerance; default :data:`DEFAULT_SETTINGS`.
+    progress : bool
+        Progress bars on stderr.
+    grid, samples, seed, starts, verify_samples : int, optional
+        Overrides of the same fields of ``settings`` (``estimate_roa(cfg, grid=5)`` uses
+        ``ROASettings(grid=5)``): points per side of each 2-D slice grid; random initial states (half
+        uniform in a box of twice the simulated extents, half uniform inside the Lyapunov estimate);
+        random seed; IPOPT starts per NLP; dense-sampling verification size.
+
+    Raises
+    ------
+    ConfigError
+        An unknown equilibrium, or a setting out of its range (one line naming the field).
     """
     import time
 
     if equilibrium not in ("straight", "curvature"):
         raise ConfigError(f"--equilibrium {equilibrium!r}: choose straight or curvature")
-    if grid < 3 or samples < 2:
-        raise ConfigError("--grid must be >= 3 and --samples >= 2")
+    s = _settings(settings, grid=grid, samples=samples, seed=seed, starts=starts, verify_samples=verify_samples)
+    grid, samples, seed = s.grid, s.samples, s.seed
     t0 = time.perf_counter()
     model = ClosedLoop(cfg)
     k = 0.0 if equilibrium == "straight" else float(kappa)
     x_eq = np.array(model.equilibrium(k).x, dtype=float)
-    lyap = lyapunov_estimate(model, k, x_eq, starts=starts, samples=verify_samples, seed=seed)
-    run = _Runner(cfg, model, k, x_eq, progress)
+    lyap = lyapunov_estimate(model, k, x_eq, starts=s.starts, samples=s.verify_samples, seed=seed)
+    run = _Runner(cfg, model, k, x_eq, progress, s)
     n = x_eq.size
     psi_room = math.radians(cfg.limits.psi_jackknife_deg) * 0.99 - np.abs(x_eq[2:cfg.N + 2])
     delta_room = [math.radians(cfg.limits.delta_max_deg) - abs(x_eq[-1])] if model.steering_state else []
@@ -444,4 +485,4 @@ def estimate_roa(cfg: Config, equilibrium: str = "straight", kappa: float = DEFA
         start += sl["n"]
     return ROAResult(equilibrium=equilibrium, N=N, lyap=lyap, names=model.names, simulated_extent=sim_ext,
                      slices=slices, X=X, classes=classes, origin=np.concatenate(origin), runs=run.runs,
-                     wall_time_s=time.perf_counter() - t0)
+                     wall_time_s=time.perf_counter() - t0, settings=s)

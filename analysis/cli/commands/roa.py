@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.config.methods import ROASettings
 
 
 def register(sub) -> None:
@@ -14,10 +15,13 @@ def register(sub) -> None:
     p.add_argument("--kappa", type=float, default=None, metavar="1/m",
                    help="curvature of the 'curvature' equilibrium (default: 1/15.5, the circular path's arc)")
     add_config_args(p)
-    p.add_argument("--grid", type=int, default=21, metavar="N", help="points per side of each 2-D slice (default 21)")
-    p.add_argument("--samples", type=int, default=400, metavar="N",
-                   help="random initial states, half in a box, half inside the estimate (default 400)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    # defaults: read from analysis.config.methods.ROASettings (the one place they are written)
+    d = ROASettings()
+    p.add_argument("--grid", type=int, default=d.grid, metavar="N",
+                   help=f"points per side of each 2-D slice (default {d.grid})")
+    p.add_argument("--samples", type=int, default=d.samples, metavar="N",
+                   help=f"random initial states, half in a box, half inside the estimate (default {d.samples})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"random seed (default {d.seed})")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the slice figures (PNG) into DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -32,6 +36,7 @@ def run(args) -> int:
     if args.figures and not os.path.isdir(args.figures):
         raise ConfigError(f"--figures {args.figures!r}: not a directory")
     kappa = DEFAULT_KAPPA if args.kappa is None else args.kappa
+    # a value out of range raises the one-line ConfigError of ROASettings (exit 2)
     res = estimate_roa(cfg, args.equilibrium, kappa=kappa, grid=args.grid, samples=args.samples, seed=args.seed,
                        progress=not args.no_progress)
     paths = res.plot(args.figures) if args.figures else []

@@ -1,0 +1,188 @@
+"""Validated, frozen settings of the analysis methods (units in every field name and docstring).
+
+:mod:`analysis.config.params` holds the *vehicle and controller* (the TOML configuration); this module
+holds the settings of the numeric methods that analyse them: the region-of-attraction estimate
+(:class:`ROASettings`), the nonlinear cross-check of the linear margins (:class:`CrossCheckSettings`)
+and the dimensions of the built-in reference paths (:class:`PathDimensions`). The dataclass defaults
+are the only place the default numbers are written; module-level names elsewhere (e.g.
+``analysis.config.paths.C_RADIUS_M``) are read from a default instance.
+
+Every field is declared with :func:`analysis.config.params._p` (unit, meaning, allowed range) and
+checked in ``__post_init__`` by :func:`analysis.config.params._check_number`, so a bad value raises a
+one-line :class:`~analysis.errors.ConfigError` naming the field, the value, the range and the unit.
+Change a setting with :func:`dataclasses.replace`, which validates again.
+
+Examples
+--------
+>>> ROASettings().grid, ROASettings(grid=5).grid
+(21, 5)
+>>> ROASettings(grid=100000)
+Traceback (most recent call last):
+...
+analysis.errors.ConfigError: roa.grid = 100000: must be an integer in [3, 201] points
+>>> PathDimensions().c_radius_m
+15.5
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from analysis.config.params import _check_number, _p, _range_text
+from analysis.errors import ConfigError
+
+__all__ = ["CrossCheckSettings", "PathDimensions", "ROASettings", "method_settings_reference"]
+
+
+def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
+    """A setting with its ``default``; the other arguments are :func:`analysis.config.params._p`'s."""
+    return field(default=default, metadata=_p(*args, **kwargs).metadata)
+
+
+def _validate(obj: Any, prefix: str) -> None:
+    """Check every field of the frozen dataclass ``obj`` against its metadata; store the normalised value."""
+    for f in fields(obj):
+        object.__setattr__(obj, f.name, _check_number(f"{prefix}.{f.name}", getattr(obj, f.name), f.metadata))
+
+
+@dataclass(frozen=True)
+class ROASettings:
+    """Settings of the region-of-attraction estimate (:func:`analysis.roa.estimate.estimate_roa`).
+
+    The simulations run on a straight line or circle of ``path_length_m``, from initial error states
+    placed ``start_s_m`` after its start, resampled every ``path_ds_m`` (finer than the configured
+    0.01 m: on the circle each reference-point step turns theta_ref by kappa ds, and at 0.01 m that
+    quantisation alone keeps psi_1 rippling by ~1e-2 rad) with a search window of ``window_points``
+    (2 m of arc). A completed run *converged* if its final ``e_y`` and every angle differ from the
+    reference end by less than ``converged_tol_m`` and ``converged_tol_rad``.
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range, or ``start_s_m >= path_length_m``.
+    """
+
+    grid: int = _s(21, "points", "points per side of each 2-D slice grid", 3, 201, kind=int)
+    samples: int = _s(400, "states", "random initial states, half in a box, half inside the Lyapunov estimate",
+                      2, 100000, kind=int)
+    seed: int = _s(0, "-", "random seed of the sampling and of the NLP starts", 0, 2**32 - 1, kind=int)
+    starts: int = _s(24, "starts", "IPOPT starts per Lyapunov-level NLP", 1, 1000, kind=int)
+    verify_samples: int = _s(40000, "samples", "dense-sampling verification size of the Lyapunov level", 100, 10**7,
+                             kind=int)
+    converged_tol_m: float = _s(2e-3, "m", "largest final |e_y| difference to the reference end of a converged run",
+                                0.0, 1.0, lo_open=True)
+    converged_tol_rad: float = _s(1e-2, "rad", "largest final angle difference to the reference end of a converged run",
+                                  0.0, math.pi, lo_open=True)
+    path_length_m: float = _s(100.0, "m", "length of the simulated line or circle", 0.0, 10000.0, lo_open=True)
+    start_s_m: float = _s(0.5, "m", "arc length of the reference pose of the initial states", 0.0, 100.0)
+    path_ds_m: float = _s(0.002, "m", "resampling step of the simulated path", 0.001, 10.0)
+    window_points: int = _s(1000, "points", "forward search window of the reference-point rule", 2, 100000, kind=int)
+
+    def __post_init__(self) -> None:
+        _validate(self, "roa")
+        if self.start_s_m >= self.path_length_m:
+            raise ConfigError(f"roa.start_s_m = {self.start_s_m!r}: must be below roa.path_length_m = "
+                              f"{self.path_length_m:g} m")
+
+    @property
+    def converged_tol(self) -> tuple[float, float]:
+        """``(converged_tol_m, converged_tol_rad)``: the convergence tolerance (m, rad)."""
+        return self.converged_tol_m, self.converged_tol_rad
+
+
+@dataclass(frozen=True)
+class CrossCheckSettings:
+    """Settings of the nonlinear cross-check of the linear margins (:func:`analysis.linear.crosscheck.crosscheck`).
+
+    The curvature runs use a path step ``turn_path_ds_m`` and window ``turn_window_points`` (2 m): on
+    chords of an arc the reference pose ripples by the sagitta ds^2 / (8 R) = 8e-7 m at 0.01 m, a floor
+    near the 1e-5 m perturbation; 8e-9 m at 0.001 m. Settling for ``settle_s`` (the slow pair decays at
+    ~0.01 1/s in the Euler simulation: 1500 s leave ~3e-7 of the start error) must leave ``e_y``
+    moving by at most ``settled_tol_m`` over the last 20 s (measured 6.5e-9 m, the chord ripple).
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range.
+    """
+
+    arc_start_m: float = _s(0.5, "m", "arc length at which the runs start, so that the reference pose lies inside "
+                            "the path", 0.0, 100.0, lo_open=True)
+    settle_s: float = _s(1500.0, "s", "simulated time for the nominal loop to settle into the simulator's steady turn",
+                         100.0, 1e5)
+    turn_path_ds_m: float = _s(0.001, "m", "path step of the curvature runs", 0.001, 10.0)
+    turn_window_points: int = _s(2000, "points", "reference-point search window of the curvature runs", 2, 100000,
+                                 kind=int)
+    settled_tol_m: float = _s(1e-7, "m", "largest e_y movement over the last 20 s of settling", 0.0, 1e-3,
+                              lo_open=True)
+    grid_points: int = _s(12, "gains", "gains tested (geometric grid from 1 to 1.5x the Euler-linear limit) before "
+                          "a simulated gain limit is bisected", 2, 1000, kind=int)
+    verify_points: int = _s(24, "gains", "gains between the bisected limit (x1.01) and the far end that must all "
+                            "diverge", 1, 1000, kind=int)
+    horizon_s: float = _s(240.0, "s", "simulated time of each run (growth rates fitted on 20 s windows)", 50.0, 1e5)
+    e_y0_m: float = _s(1e-5, "m", "initial lateral offset of the perturbed runs", 0.0, 1.0, lo_open=True)
+    iters: int = _s(12, "steps", "bisection steps on each gain limit", 1, 60, kind=int)
+
+    def __post_init__(self) -> None:
+        _validate(self, "crosscheck")
+
+
+def _turn_room(name: str, turn_deg: float, radius_m: float, clothoids: float, clothoid_m: float) -> None:
+    """Raise unless the arc of a turn, ``radians(turn_deg) radius_m - clothoids clothoid_m``, is positive."""
+    room = math.radians(turn_deg) * radius_m
+    if room - clothoids * clothoid_m <= 0.0:
+        raise ConfigError(f"paths.clothoid_m = {clothoid_m!r}: must be below {room / clothoids:.4g} m, where the "
+                          f"{name}'s clothoids take its whole turn")
+
+
+@dataclass(frozen=True)
+class PathDimensions:
+    """Dimensions of the built-in reference paths (:func:`analysis.config.paths.builtin_path`; docs/paths.md).
+
+    The radii come from the on-axle equilibrium ``psi_2 = atan(L_2 / R_2)`` set to Table 2's BS-RVH
+    ``|psi_2|max``: S-curve 8.82 deg, circular 9.16 deg, figure-eight 5.58 deg (with L_2 = 2.50 m).
+    Every curvature transition of every path is one clothoid of ``clothoid_m``.
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range, or clothoids that take a whole turn.
+    """
+
+    straight_length_m: float = _s(60.0, "m", "length of the straight path", 0.0, 10000.0, lo_open=True)
+    clothoid_m: float = _s(12.0, "m", "length of every clothoid (curvature transition) of every path", 0.0, 1000.0,
+                           lo_open=True)
+    s_radius_m: float = _s(16.1, "m", "arc radius of the S-curve", 0.0, 10000.0, lo_open=True)
+    c_radius_m: float = _s(15.5, "m", "arc radius of the circular path", 0.0, 10000.0, lo_open=True)
+    f_radius_m: float = _s(25.6, "m", "lobe radius of the figure-eight", 0.0, 10000.0, lo_open=True)
+    s_turn_deg: float = _s(90.0, "deg", "turn of each S-curve arc", 0.0, 180.0, lo_open=True)
+    s_lead_m: float = _s(15.0, "m", "straight lead-in and lead-out of the S-curve", 0.0, 10000.0, lo_open=True)
+    c_turn_deg: float = _s(360.0, "deg", "total turn of the circular path", 0.0, 360.0, lo_open=True)
+    c_lead_m: float = _s(10.0, "m", "straight lead-in of the circular path", 0.0, 10000.0, lo_open=True)
+    f_half_angle_deg: float = _s(45.0, "deg", "half-angle between the figure-eight's two diagonals", 0.0, 90.0,
+                                 lo_open=True, hi_open=True)
+
+    def __post_init__(self) -> None:
+        _validate(self, "paths")
+        _turn_room("s-curve", self.s_turn_deg, self.s_radius_m, 1.0, self.clothoid_m)
+        _turn_room("circular path", self.c_turn_deg, self.c_radius_m, 0.5, self.clothoid_m)
+        _turn_room("figure-eight", 180.0 + 2.0 * self.f_half_angle_deg, self.f_radius_m, 1.0, self.clothoid_m)
+
+
+def method_settings_reference() -> list[dict[str, Any]]:
+    """Every method setting with its default, unit, allowed range and meaning (for docs and tests).
+
+    Examples
+    --------
+    >>> row = method_settings_reference()[0]
+    >>> row["key"], row["default"], row["allowed"]
+    ('roa.grid', 21, '[3, 201] points')
+    """
+    rows = []
+    for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions)):
+        for f in fields(cls):
+            rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,
+                             unit=f.metadata["unit"], allowed=_range_text(f.metadata), meaning=f.metadata["doc"]))
+    return rows
