@@ -11,14 +11,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from analysis.cli import main
-from analysis.config.methods import CrossCheckSettings, PathDimensions, ROASettings, method_settings_reference
+from analysis.config.methods import (CrossCheckSettings, PathDimensions, ROASettings, TuneSettings,
+                                     method_settings_reference)
 from analysis.config.params import _range_text
 from analysis.errors import ConfigError
 from test_params import assert_one_line
 
-CLASSES = {"roa": ROASettings, "crosscheck": CrossCheckSettings, "paths": PathDimensions}
-FIELDS = [(prefix, cls, f) for prefix, cls in CLASSES.items() for f in dataclasses.fields(cls)]
-FIELD_IDS = [f"{prefix}.{f.name}" for prefix, _, f in FIELDS]
+CLASSES = {"roa": ROASettings, "crosscheck": CrossCheckSettings, "paths": PathDimensions, "tune": TuneSettings}
+#: Numeric fields (range-checked); TuneSettings.rmse_stat is a choice, tested on its own.
+FIELDS = [(prefix, cls, f) for prefix, cls in CLASSES.items() for f in dataclasses.fields(cls)
+          if "choices" not in f.metadata]
+FIELD_IDS = [f"{prefix}.{f.name}" for prefix, cls in CLASSES.items() for f in dataclasses.fields(cls)]
 
 
 @st.composite
@@ -74,7 +77,7 @@ def test_defaults_are_accepted_and_frozen(cls):
         setattr(obj, name, getattr(obj, name))
 
 
-@pytest.mark.parametrize("prefix, cls, f", FIELDS, ids=FIELD_IDS)
+@pytest.mark.parametrize("prefix, cls, f", FIELDS, ids=[f"{p}.{f.name}" for p, _, f in FIELDS])
 def test_every_field_documents_unit_and_range(prefix, cls, f):
     md = f.metadata
     assert md["unit"] and md["doc"] and md["lo"] is not None and md["hi"] is not None
@@ -167,3 +170,17 @@ def test_cli_roa_out_of_range_exits_2_with_one_line(capsys, argv, needle):
     assert code == 2
     assert out == ""
     assert err.count("\n") == 1 and needle in err, err
+
+
+def test_tune_choice_and_overrides():
+    with pytest.raises(ConfigError, match=r"^tune\.rmse_stat = 'median': choose max or mean$"):
+        TuneSettings(rmse_stat="median")
+    s = TuneSettings.with_overrides(budget=300, seed=None)
+    assert (s.budget, s.seed) == (300, TuneSettings().seed)
+
+
+def test_tune_budget_is_bounded_on_the_cli(capsys):
+    """``tune --budget 1e12`` used to ask for 43 TiB; now one line, exit 2, before any work."""
+    assert main(["tune", "--budget", "1000000000000", "--dask", "off", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["bsrvh: error: tune.budget = 1000000000000: must be an integer in [1, 100000] gain sets"]

@@ -159,8 +159,8 @@ def test_sweep_on_local_dask_process_cluster(cfg3):
 
 
 @pytest.mark.parametrize("extra, needle", [
-    (["--budget", "0"], "--budget 0"),
-    (["--budget", "-3"], "--budget -3"),
+    (["--budget", "0"], "tune.budget = 0"),
+    (["--budget", "-3"], "tune.budget = -3"),
     (["--out", "/nonexistent-dir/gains.toml"], "does not exist"),
     (["--out", "."], "--out ."),
     (["--out", "gains.txt"], ".toml"),

@@ -3,7 +3,8 @@
 :mod:`analysis.config.params` holds the *vehicle and controller* (the TOML configuration); this module
 holds the settings of the numeric methods that analyse them: the region-of-attraction estimate
 (:class:`ROASettings`), the nonlinear cross-check of the linear margins (:class:`CrossCheckSettings`)
-and the dimensions of the built-in reference paths (:class:`PathDimensions`). The dataclass defaults
+the dimensions of the built-in reference paths (:class:`PathDimensions`) and the gain tuner
+(:class:`TuneSettings`). The dataclass defaults
 are the only place the default numbers are written; module-level names elsewhere (e.g.
 ``analysis.config.paths.C_RADIUS_M``) are read from a default instance.
 
@@ -33,7 +34,7 @@ from typing import Any
 from analysis.config.params import _check_number, _p, _range_text
 from analysis.errors import ConfigError
 
-__all__ = ["CrossCheckSettings", "PathDimensions", "ROASettings", "method_settings_reference"]
+__all__ = ["CrossCheckSettings", "PathDimensions", "ROASettings", "TuneSettings", "method_settings_reference"]
 
 
 def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
@@ -129,6 +130,48 @@ class CrossCheckSettings:
         _validate(self, "crosscheck")
 
 
+@dataclass(frozen=True)
+class TuneSettings:
+    """Settings of the gain tuner (:func:`analysis.studies.tune.tune`; method in its module docstring).
+
+    ``budget`` counts simulated gain sets (each on every path); its upper bound keeps a search within
+    the machine (each set costs four full runs; 1e5 sets take hours on two cores, not terabytes).
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range, or ``rmse_stat`` other than ``"max"`` / ``"mean"``.
+    """
+
+    budget: int = _s(200, "gain sets", "gain sets to simulate, each on every built-in path", 1, 100000, kind=int)
+    seed: int = _s(0, "-", "seed of every random draw", 0, 2**32 - 1, kind=int)
+    sigma: float = _s(0.02, "1/s", "linear filter: required decay rate, max Re lambda <= -sigma", 0.0, 10.0)
+    rmse_tol: float = _s(0.01, "-", "relative RMSE band within which the smaller max |psi| wins", 0.0, 1.0)
+    global_fraction: float = _s(0.6, "-", "share of the budget drawn by the global Latin-hypercube stage", 0.0, 1.0,
+                                lo_open=True)
+    rounds: int = _s(4, "rounds", "local refinement rounds", 0, 100, kind=int)
+    n_parents: int = _s(4, "gain sets", "best gain sets perturbed in each local round", 1, 1000, kind=int)
+    rmse_stat: str = field(default="max", metadata=dict(unit="-", doc="aggregate of RMSE_y over the curved paths: "
+                                                        "max or mean", choices=("max", "mean")))
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if "choices" in f.metadata:
+                if getattr(self, f.name) not in f.metadata["choices"]:
+                    raise ConfigError(f"tune.{f.name} = {getattr(self, f.name)!r}: choose "
+                                      f"{' or '.join(f.metadata['choices'])}")
+            else:
+                object.__setattr__(self, f.name, _check_number(f"tune.{f.name}", getattr(self, f.name), f.metadata))
+
+    @classmethod
+    def with_overrides(cls, settings: "TuneSettings | None" = None, **overrides: Any) -> "TuneSettings":
+        """``settings`` (default: the defaults) with the non-``None`` keyword ``overrides`` applied, validated."""
+        from dataclasses import replace
+
+        base = settings if settings is not None else cls()
+        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+
+
 def _turn_room(name: str, turn_deg: float, radius_m: float, clothoids: float, clothoid_m: float) -> None:
     """Raise unless the arc of a turn, ``radians(turn_deg) radius_m - clothoids clothoid_m``, is positive."""
     room = math.radians(turn_deg) * radius_m
@@ -181,8 +224,10 @@ def method_settings_reference() -> list[dict[str, Any]]:
     ('roa.grid', 21, '[3, 201] points')
     """
     rows = []
-    for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions)):
+    for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
+                        ("tune", TuneSettings)):
         for f in fields(cls):
+            allowed = (" or ".join(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,
-                             unit=f.metadata["unit"], allowed=_range_text(f.metadata), meaning=f.metadata["doc"]))
+                             unit=f.metadata["unit"], allowed=allowed, meaning=f.metadata["doc"]))
     return rows

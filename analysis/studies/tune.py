@@ -43,6 +43,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from analysis.config.methods import TuneSettings
 from analysis.config.params import Config
 from analysis.config.paths import BUILTIN_PATHS
 from analysis.errors import ConfigError
@@ -250,31 +251,23 @@ class TuneResult:
         return fig
 
 
-def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = BUILTIN_PATHS,
-         bounds: Mapping[str, tuple[float, float]] | None = None, sigma: float = 0.02, rmse_stat: str = "max",
-         rmse_tol: float = 0.01, global_fraction: float = 0.6, rounds: int = 4, n_parents: int = 4,
-         client=None, eigenvalues: EigenFn | None = None, progress: bool = True) -> TuneResult:
+def tune(cfg: Config, settings: TuneSettings | None = None, paths: Sequence[str] = BUILTIN_PATHS,
+         bounds: Mapping[str, tuple[float, float]] | None = None, client=None, eigenvalues: EigenFn | None = None,
+         progress: bool = True, **overrides) -> TuneResult:
     """Search BS-RVH gains for ``cfg``'s vehicle (see the module docstring for the method).
 
     Parameters
     ----------
     cfg : Config
         Vehicle, limits, run settings; its gains are the baseline.
-    budget : int
-        Gain sets to simulate (each on every path), >= 1.
-    seed : int
-        Seed of every random draw.
+    settings : TuneSettings, optional
+        Budget, seed, sigma, ranking and stages (:class:`analysis.config.methods.TuneSettings`); keyword
+        ``overrides`` (``budget=300, seed=0``) replace single fields and are validated.
     paths : sequence of str
         Built-in paths of the criterion.
     bounds : mapping, optional
         ``{name: (lo, hi)}`` as :data:`DEFAULT_BOUNDS`; ``K_psi`` covers every trailer unless
         ``K_psi1``... are given.
-    sigma : float
-        Required linear decay rate, 1/s: ``max Re lambda <= -sigma`` (and a ``"stable"`` Hurwitz verdict).
-    rmse_stat : {"max", "mean"}
-        Aggregate of RMSE_y over the curved paths.
-    rmse_tol : float
-        Relative RMSE band within which the smaller max |psi| wins.
     client : distributed.Client, optional
         Where to simulate; ``None`` runs in this process.
     eigenvalues : callable, optional
@@ -282,12 +275,9 @@ def tune(cfg: Config, budget: int = 200, seed: int = 0, paths: Sequence[str] = B
     progress : bool
         tqdm progress bar on stderr.
     """
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
-        raise ConfigError(f"--budget {budget!r}: must be a positive integer (gain sets to simulate)")
-    if rmse_stat not in ("max", "mean"):
-        raise ConfigError(f"rmse_stat {rmse_stat!r}: choose max or mean")
-    if not (math.isfinite(sigma) and sigma >= 0):
-        raise ConfigError(f"sigma = {sigma!r}: must be a finite number >= 0 (1/s)")
+    s = TuneSettings.with_overrides(settings, **overrides)
+    budget, seed, sigma, rmse_stat, rmse_tol = s.budget, s.seed, s.sigma, s.rmse_stat, s.rmse_tol
+    global_fraction, rounds, n_parents = s.global_fraction, s.rounds, s.n_parents
     from tqdm import tqdm
 
     t0 = time.perf_counter()

@@ -9,17 +9,19 @@ from __future__ import annotations
 import os
 
 from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.config.methods import TuneSettings
 from analysis.errors import ConfigError
 
 
 def register(sub) -> None:
     p = sub.add_parser("tune", help="search BS-RVH gains: linear filter, then simulation on every path")
     add_config_args(p)
-    p.add_argument("--budget", type=int, default=200, metavar="N",
-                   help="gain sets to simulate, each on every built-in path (default 200)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    p.add_argument("--sigma", type=float, default=0.02, metavar="1/S",
-                   help="linear filter: required decay rate, max Re lambda <= -sigma (default 0.02 1/s)")
+    d = TuneSettings()
+    p.add_argument("--budget", type=int, metavar="N",
+                   help=f"gain sets to simulate, each on every built-in path (default {d.budget})")
+    p.add_argument("--seed", type=int, metavar="S", help=f"random seed (default {d.seed})")
+    p.add_argument("--sigma", type=float, metavar="1/S",
+                   help=f"linear filter: required decay rate, max Re lambda <= -sigma (default {d.sigma:g} 1/s)")
     p.add_argument("--out", metavar="FILE.toml", help="write the chosen gains as a configuration for --config")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--dask", metavar="ADDRESS", default="local",
@@ -92,8 +94,7 @@ def run(args) -> int:
     from analysis.plotting import check_figure_name
     from analysis.studies.tune import tune_on_cluster
 
-    if args.budget is None or args.budget < 1:
-        raise ConfigError(f"--budget {args.budget}: must be a positive integer (gain sets to simulate)")
+    TuneSettings.with_overrides(budget=args.budget, seed=args.seed, sigma=args.sigma)  # bad values: exit 2 now
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be at least 1")
     if args.out:
