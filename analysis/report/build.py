@@ -17,6 +17,9 @@ the N = 3 CasADi loop alone takes most of a minute), the rest in the calling pro
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
+from contextlib import contextmanager
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -27,7 +30,7 @@ from analysis.report import findings as report_findings
 from analysis.report import sections as report_sections
 from analysis.report.context import ROA_SETTINGS, Context, Report, estimate_roa
 
-__all__ = ["ROA_SETTINGS", "build_report", "check_out_dir", "resolve_configs"]
+__all__ = ["OUTPUTS", "ROA_SETTINGS", "build_report", "check_out_dir", "resolve_configs", "staged_output"]
 
 
 def _worker_n3(cfg: Config) -> dict:
@@ -52,16 +55,47 @@ def resolve_configs(config_path: str | None) -> dict:
     return cfgs
 
 
+#: What the report writes into its output folder (and only these are replaced on a rerun).
+OUTPUTS = ("figures", "report.html", "report.md", "report.json")
+
+
 def check_out_dir(out_dir: str) -> None:
-    """Create ``out_dir/figures`` or raise a one-line :class:`ConfigError`."""
+    """Create ``out_dir`` and prove it writable with a uniquely named temporary file, or raise a one-line error.
+
+    The probe never takes a fixed name, so a user file in ``out_dir`` is never touched.
+    """
+    if not str(out_dir).strip():
+        raise ConfigError("--out '': must name a directory (default: report)")
     try:
-        os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
-        probe = os.path.join(out_dir, ".write-test")
-        with open(probe, "w", encoding="utf-8") as fh:
-            fh.write("")
-        os.remove(probe)
+        os.makedirs(out_dir, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out_dir, prefix=".bsrvh-probe-"):
+            pass
     except OSError as exc:
         raise ConfigError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+
+
+@contextmanager
+def staged_output(out_dir: str):
+    """Build the report in a temporary sibling folder; on success move its outputs into ``out_dir``.
+
+    An interrupted or failed build leaves ``out_dir`` as it was (the staging folder is removed), so a
+    previous report is never mixed with new figures. On success only :data:`OUTPUTS` are replaced;
+    any other file in ``out_dir`` is left alone. Yields the staging folder.
+    """
+    check_out_dir(out_dir)
+    stage = tempfile.mkdtemp(dir=out_dir, prefix=".bsrvh-report-")
+    os.makedirs(os.path.join(stage, "figures"))
+    try:
+        yield stage
+        old = os.path.join(stage, ".previous-figures")
+        target = os.path.join(out_dir, "figures")
+        if os.path.isdir(target):
+            os.replace(target, old)
+        os.replace(os.path.join(stage, "figures"), target)
+        for name in OUTPUTS[1:]:
+            os.replace(os.path.join(stage, name), os.path.join(out_dir, name))
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool = True) -> Report:

@@ -1,7 +1,9 @@
 """``bsrvh report [--config FILE] [--out DIR] [--serial] [--no-progress]``: the stability report.
 
 Writes ``DIR/report.html`` (self-contained), ``DIR/report.md`` with ``DIR/figures/*.png`` and
-``DIR/report.json``; prints the wall time. Exit codes: 0 written; 2 bad input (unreadable or invalid
+``DIR/report.json``; prints the wall time. The report is built in a temporary folder inside ``DIR`` and
+moved into place only when complete: an interrupted run leaves ``DIR`` as it was, and only these four
+outputs of an earlier run are replaced (other files in ``DIR`` are never touched). Exit codes: 0 written; 2 bad input (unreadable or invalid
 ``--config``, unwritable ``--out``).
 """
 
@@ -27,22 +29,23 @@ def run(args) -> int:
     import json
     import os
 
-    from analysis.report.build import build_report, check_out_dir, resolve_configs
+    from analysis.report.build import build_report, resolve_configs, staged_output
     from analysis.report.render import write_report
 
     t0 = time.perf_counter()
     cfgs = resolve_configs(args.config)
-    check_out_dir(args.out)
-    rep = build_report(cfgs, args.out, progress=not args.no_progress, parallel=not args.serial)
-    paths = write_report(rep, args.out)
-    wall = round(time.perf_counter() - t0, 2)
-    # the JSON gets the final wall time, measured after the HTML and Markdown were written
-    with open(paths[2], encoding="utf-8") as fh:
-        data = json.load(fh)
-    data["meta"]["wall_time_s"] = wall
-    with open(paths[2], "w", encoding="utf-8") as fh:
-        json.dump(data, fh, indent=1, allow_nan=False)
-        fh.write("\n")
+    with staged_output(args.out) as stage:  # nothing in --out changes unless the whole report is built
+        rep = build_report(cfgs, stage, progress=not args.no_progress, parallel=not args.serial)
+        staged = write_report(rep, stage)
+        wall = round(time.perf_counter() - t0, 2)
+        # the JSON gets the final wall time, measured after the HTML and Markdown were written
+        with open(staged[2], encoding="utf-8") as fh:
+            data = json.load(fh)
+        data["meta"]["wall_time_s"] = wall
+        with open(staged[2], "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+    paths = [os.path.join(args.out, os.path.basename(p)) for p in staged]
     live = [s.key for s in rep.sections if s.available]
     missing = [s.key for s in rep.sections if not s.available]
     for p in paths:
