@@ -68,3 +68,24 @@ def test_fuzzed_run_values_never_give_a_traceback(tmp_path, capsys, key, value):
         load_config(f)
     except ConfigError as exc:
         assert "\n" not in str(exc)
+
+
+@pytest.mark.parametrize("toml, failing", [
+    ("[limits]\ndelta_max_deg = 5.0\n", "hurwitz.circular.kappa_max_left"),  # was exit 2 naming --curvature
+    ("[run]\nv0_m_s = -20.0\n", "hurwitz.straight"),  # was exit 2 blaming the default K_head
+])
+def test_a_failing_design_is_a_verdict_not_bad_input(tmp_path, capsys, toml, failing):
+    """``check`` on a valid configuration that fails: exit 1 with the failing checks, never exit 2."""
+    import json
+
+    f = tmp_path / "design.toml"
+    f.write_text(toml)
+    assert main(["check", "--json", "--config", str(f)]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["passed"] is False and failing in {c["name"] for c in out["checks"] if not c["passed"]}
+
+
+def test_check_json_has_no_nan_strings():
+    from analysis.studies.check import _jsonable
+
+    assert _jsonable({"a": float("nan"), "b": [float("inf"), 1.0]}) == {"a": None, "b": [None, 1.0]}

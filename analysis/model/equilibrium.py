@@ -117,12 +117,22 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     turn, path_radius = _turn_functions(N, bool(cfg.run.reverse))
     p = turn_parameters(cfg, kappa)
     target = 1.0 / abs(kappa)
-    reach = math.sqrt(sum(x * x for x in cfg.vehicle.L_m))
-    if abs(v0) / (cfg.bsrvh.K_head * reach) >= math.pi / 2:
-        raise ConfigError(f"bsrvh.K_head = {cfg.bsrvh.K_head}: too small for a steady turn (|v0| / (K_head R_0) "
-                          f"would exceed pi/2)")
-    hi = target + (cfg.bsrvh.K_soft + abs(v0)) / cfg.bsrvh.K_ct * math.tan(abs(v0) / (cfg.bsrvh.K_head * reach)) + 1.0
-    R_N = brentq(lambda r: path_radius(r, *p) - target, 1e-12, hi, xtol=1e-14, rtol=1e-15, maxiter=500)
+    reach = math.sqrt(sum(x * x for x in cfg.vehicle.L_m))  # R_0 at R_N = 0
+    a = (cfg.bsrvh.K_soft + abs(v0)) / cfg.bsrvh.K_ct
+    if abs(v0) / (cfg.bsrvh.K_head * reach) < math.pi / 2:
+        lo = 1e-12
+        hi = target + a * math.tan(abs(v0) / (cfg.bsrvh.K_head * reach)) + 1.0
+    else:
+        # e_h* = |v0| / (K_head R_0) must stay below pi/2: R_0 > R_0min. On (R_N,min, inf) the path radius
+        # rises from -inf (e_h* -> pi/2) to +inf, so the root is bracketed there.
+        r0min = abs(v0) / (cfg.bsrvh.K_head * math.pi / 2)
+        lo = math.sqrt(max(r0min * r0min - reach * reach, 0.0)) * (1.0 + 1e-9) + 1e-9
+        hi = max(2.0 * lo, target)
+        for _ in range(200):
+            if path_radius(hi, *p) > target:
+                break
+            hi *= 2.0
+    R_N = brentq(lambda r: path_radius(r, *p) - target, lo, hi, xtol=1e-14, rtol=1e-15, maxiter=500)
     sigma = 1 if kappa > 0 else -1
     R, psi, delta, omega, u_N, e_y, e_h = turn[sigma](R_N, *p)
     psi = [float(v) for v in psi]

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.config.params import Config
+from analysis.errors import ConfigError
 
 __all__ = ["Check", "CheckReport", "run_checks"]
 
@@ -55,7 +56,7 @@ def _jsonable(x):
         return [_jsonable(v) for v in x]
     if isinstance(x, (np.floating, float)):
         v = float(x)
-        return v if math.isfinite(v) else str(v)
+        return v if math.isfinite(v) else None  # JSON has no NaN/inf: null, as in every other JSON output
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, (np.bool_,)):
@@ -164,7 +165,12 @@ def _hurwitz_checks(cfg: Config) -> list:
     out = []
     for label, kappa in curvatures:
         model = _model(cfg)
-        lin = linearize(model, kappa)
+        try:
+            lin = linearize(model, kappa)
+        except ConfigError as exc:  # the design itself fails here: no unsaturated steady turn to linearise
+            out.append(Check(f"hurwitz.{label}", False, None, "an unsaturated equilibrium",
+                             {"kappa_inv_m": kappa, "verdict": "no unsaturated equilibrium", "reason": str(exc)}))
+            continue
         v = assess(lin, cfg=cfg)
         ad_verdict, ad_max = hurwitz_verdict(np.linalg.eigvals(model.jacobian(np.array(lin.equilibrium.x), kappa)))
         ok = v.verdict == "stable" and v.agree and ad_verdict == v.verdict
