@@ -273,11 +273,42 @@ def test_csv_header_is_optional(tmp_path):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
 
 
-def test_csv_extra_columns_and_blank_lines_are_fine(tmp_path):
+def test_csv_extra_numeric_columns_and_blank_lines_are_fine(tmp_path):
+    """Numeric extra columns (as ``bsrvh path --csv`` writes theta, s, kappa) are ignored; text columns are not."""
     p = tmp_path / "extra.csv"
-    p.write_text("x,y,comment\n0,0,a\n\n10,0,b\n", encoding="utf-8")
+    p.write_text("x,y,theta\n0,0,0\n\n10,0,0\n", encoding="utf-8")
     path = load_csv_path(p, DS)
     assert path.length == pytest.approx(10.0) and np.abs(path.kappa).max() <= 1e-12
+    p.write_text("x,y,comment\n0,0,a\n\n10,0,b\n", encoding="utf-8")  # was accepted silently
+    with pytest.raises(ConfigError, match=r"line 2: .*column 3 'a' is not a number"):
+        load_csv_path(p, DS)
+
+
+@pytest.mark.parametrize("text, needles", [
+    ("0,0\n10,0\n0,0.1\n", ["turns by", "waypoint 2", "at most 135 deg"]),  # a 180 deg reversal (cusp)
+    ("0,0\n1e7,0\n", ["beyond +-1e+06 m"]),
+    ("0,0\n100000,0\n200000,0\n", ["length 2e+05 m"]),
+    ("1e15,0\n1e15,1\n", ["waypoint 1 lies beyond"]),
+    ("0,0\n1e-8,0\n", ["length 1e-08 m", "[1, 100000] m"]),
+    ("0,0\n1_0,0\n", ["line 2", "not two numbers"]),  # Python's float() read 1_0 as 10
+    ("0,0\n" + "9" * 200_000 + ",0\n", ["line 2"]),  # a 200 kB field: was _csv.Error
+], ids=["cusp", "span-1e7", "too-long", "far-from-origin", "nanometre", "underscore", "huge-field"])
+def test_what_cannot_be_a_reference_path_is_rejected(tmp_path, text, needles):
+    f = tmp_path / "bad.csv"
+    f.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as ei:
+        load_csv_path(f, DS)
+    msg = str(ei.value)
+    assert "\n" not in msg and len(msg) < 300, msg
+    for n in needles:
+        assert n in msg, msg
+
+
+def test_csv_with_a_byte_order_mark_is_accepted(tmp_path):
+    """Spreadsheets write a UTF-8 BOM; it used to make the header unreadable."""
+    f = tmp_path / "bom.csv"
+    f.write_bytes("\ufeffx,y\n0,0\n10,0\n".encode("utf-8"))
+    assert load_csv_path(f, DS).length == pytest.approx(10.0)
 
 
 def test_builtin_path_csv_reloads_as_user_path(tmp_path):

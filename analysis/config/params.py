@@ -143,7 +143,8 @@ class RunSettings:
     reverse: bool = _p("-", "travel direction: true for reverse driving (requires v0 < 0)", kind=bool)
     t_max_s: float = _p("s", "upper bound on the path-dependent maximum simulation time", 0.0, 1e6, lo_open=True)
     t_max_factor: float = _p("-", "path T_max = min(t_max_s, t_max_factor * length / |v0|)", 1.0, 100.0)
-    c_succ_pct: float = _p("%", "completion threshold C_succ", 0.0, 100.0, lo_open=True)
+    c_succ_pct: float = _p("%", "completion threshold C_succ (below 50 % a run would \"complete\" early in the path)",
+                           50.0, 100.0)
     window_points: int = _p("points", "forward search window of the reference-point rule", 2, 100000, kind=int)
     path_ds_m: float = _p("m", "resampling step of reference paths", 0.001, 10.0)
     interpolate_reference: bool = _p("-", "false: the reference pose is the nearest path sample (the paper's "

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
@@ -228,6 +229,38 @@ def builtin_path(name: str, ds: float, dims: PathDimensions | None = None) -> Re
     raise ConfigError(f"--path {name!r}: unknown path; choose one of {', '.join(BUILTIN_PATHS)} or a FILE.csv")
 
 
+#: Limits on what can be a reference path (every path, built-in or from a file, passes through them).
+MAX_COORDINATE_M = 1e6  # |x|, |y|: beyond, a 0.01 m step is lost in the rounding of the coordinates
+MAX_LENGTH_M = 1e5  # total length
+MIN_LENGTH_M = 1.0  # total length (a shorter path "completes" in a few steps)
+MAX_RESAMPLED_POINTS = 2_000_000  # length / ds
+MAX_CORNER_DEG = 135.0  # turn between consecutive waypoint segments: a cusp needs a direction change
+MAX_CSV_BYTES = 64 << 20
+_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*|\s*[+-]?(inf|nan)\s*", re.IGNORECASE)
+
+
+def _check_polyline(name: str, x: np.ndarray, y: np.ndarray, seg: np.ndarray, ds: float) -> None:
+    """Reject what cannot be a reference path: extreme coordinates or spans, cusps, too short or too long."""
+    big = np.flatnonzero((np.abs(x) > MAX_COORDINATE_M) | (np.abs(y) > MAX_COORDINATE_M))
+    if big.size:
+        raise ConfigError(f"path {name}: waypoint {int(big[0]) + 1} lies beyond +-{MAX_COORDINATE_M:g} m "
+                          "(shift the path towards the origin)")
+    length = float(seg.sum())
+    if not MIN_LENGTH_M <= length <= MAX_LENGTH_M:
+        raise ConfigError(f"path {name}: length {length:.4g} m; must be in [{MIN_LENGTH_M:g}, {MAX_LENGTH_M:g}] m")
+    if length / ds > MAX_RESAMPLED_POINTS:
+        raise ConfigError(f"path {name}: {length:.4g} m at run.path_ds_m = {ds:g} m gives {length / ds:.3g} points; "
+                          f"at most {MAX_RESAMPLED_POINTS:.0e} (raise run.path_ds_m)")
+    if seg.size >= 2:
+        h = np.arctan2(np.diff(y), np.diff(x))
+        turn = np.abs(np.degrees(np.arctan2(np.sin(np.diff(h)), np.cos(np.diff(h)))))
+        cusp = np.flatnonzero(turn > MAX_CORNER_DEG)
+        if cusp.size:
+            k = int(cusp[0])
+            raise ConfigError(f"path {name}: the path turns by {turn[k]:.1f} deg at waypoint {k + 2}; at most "
+                              f"{MAX_CORNER_DEG:g} deg between segments (a cusp needs a change of direction)")
+
+
 def path_from_waypoints(name: str, x: np.ndarray, y: np.ndarray, ds: float) -> ReferencePath:
     """Resample waypoints every ``ds`` m along the polyline, with curvature from a smoothing fit.
 
@@ -238,7 +271,10 @@ def path_from_waypoints(name: str, x: np.ndarray, y: np.ndarray, ds: float) -> R
     Raises
     ------
     ConfigError
-        Fewer than two distinct points, non-finite values or a zero-length segment.
+        Fewer than two distinct points, non-finite values, a zero-length segment, or a polyline that
+        cannot be a reference (:func:`_check_polyline`: coordinates beyond ``MAX_COORDINATE_M``, length
+        outside ``[MIN_LENGTH_M, MAX_LENGTH_M]``, more than ``MAX_RESAMPLED_POINTS`` points, a corner
+        sharper than ``MAX_CORNER_DEG``), each naming the waypoint.
     """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -251,6 +287,7 @@ def path_from_waypoints(name: str, x: np.ndarray, y: np.ndarray, ds: float) -> R
     if np.any(seg <= 1e-9):
         k = int(np.flatnonzero(seg <= 1e-9)[0])
         raise ConfigError(f"path {name}: waypoints {k + 1} and {k + 2} coincide (zero-length segment)")
+    _check_polyline(name, x, y, seg, ds)
     s_raw = np.concatenate([[0.0], np.cumsum(seg)])
     n = max(3, int(math.ceil(s_raw[-1] / ds)) + 1)
     s = np.linspace(0.0, s_raw[-1], n)
@@ -275,22 +312,34 @@ def load_csv_path(path: str | FsPath, ds: float) -> ReferencePath:
     """
     p = FsPath(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_CSV_BYTES + 1)
+        if len(raw) > MAX_CSV_BYTES:
+            raise ConfigError(f"--path {path}: larger than {MAX_CSV_BYTES >> 20} MiB of waypoints")
+        text = raw.decode("utf-8-sig")  # a byte-order mark, as spreadsheets write it, is accepted
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"--path {path}: cannot read CSV ({getattr(exc, 'strerror', None) or exc})") from None
     xs, ys = [], []
-    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+    reader = csv.reader(text.splitlines())
+    try:
+        rows = list(reader)
+    except csv.Error as exc:
+        raise ConfigError(f"--path {path}: line {reader.line_num}: malformed CSV ({exc})") from None
+    for lineno, row in enumerate(rows, start=1):
         if not row or all(not c.strip() for c in row):
             continue
         if lineno == 1 and row[0].strip().lower() == "x":
             continue
         if len(row) < 2:
             raise ConfigError(f"--path {path}: line {lineno} has {len(row)} column(s); need x,y in m")
-        try:
-            xs.append(float(row[0]))
-            ys.append(float(row[1]))
-        except ValueError:
-            raise ConfigError(f"--path {path}: line {lineno}: {','.join(row)!r} is not two numbers x,y in m") from None
+        bad = next((k for k, c in enumerate(row) if not _NUMBER.fullmatch(c)), None)
+        if bad is not None:
+            cell = row[bad] if len(row[bad]) <= 40 else row[bad][:40] + "..."
+            what = "is not two numbers x,y in m" if bad < 2 else f"column {bad + 1} {cell!r} is not a number"
+            shown = ",".join(row) if len(",".join(row)) <= 80 else ",".join(row)[:80] + "..."
+            raise ConfigError(f"--path {path}: line {lineno}: {shown!r} {what}")
+        xs.append(float(row[0]))
+        ys.append(float(row[1]))
     return path_from_waypoints(p.stem, np.array(xs), np.array(ys), ds)
 
 
