@@ -294,14 +294,7 @@ def test_csv_extra_numeric_columns_and_blank_lines_are_fine(tmp_path):
     ("0,0\n" + "9" * 200_000 + ",0\n", ["line 2"]),  # a 200 kB field: was _csv.Error
 ], ids=["cusp", "span-1e7", "too-long", "far-from-origin", "nanometre", "underscore", "huge-field"])
 def test_what_cannot_be_a_reference_path_is_rejected(tmp_path, text, needles):
-    f = tmp_path / "bad.csv"
-    f.write_text(text, encoding="utf-8")
-    with pytest.raises(ConfigError) as ei:
-        load_csv_path(f, DS)
-    msg = str(ei.value)
-    assert "\n" not in msg and len(msg) < 300, msg
-    for n in needles:
-        assert n in msg, msg
+    test_bad_csv(tmp_path, text, needles)
 
 
 def test_csv_with_a_byte_order_mark_is_accepted(tmp_path):
@@ -341,7 +334,7 @@ def test_bad_csv(tmp_path, text, needles):
     with pytest.raises(ConfigError) as ei:
         load_csv_path(f, DS)
     msg = str(ei.value)
-    assert "\n" not in msg, msg
+    assert "\n" not in msg and len(msg) < 300, msg
     for n in needles:
         assert n in msg, msg
 
