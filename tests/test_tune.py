@@ -202,3 +202,29 @@ def test_reproduce_has_table3_rows(tmp_path):
     for r in rows:
         assert r["paper"] == TABLE3[r["path"]] and len(r["psi_max_deg"]) == 3
     assert (tmp_path / "fig8_bsrvh_N3.png").stat().st_size > 10_000
+
+
+def test_start_is_a_candidate_and_the_output_says_when_nothing_better_was_found(cfg3, capsys):
+    """Before, a small budget could return gains worse than the start with no warning."""
+    res = tune(cfg3, budget=2, seed=0, bounds=SMALL_BOX, progress=False)
+    assert res.start_passed_filter
+    # the chosen gains are never ranked below the start: no more failed paths, RMSE within the band
+    rk = lambda m: [sum(v["status"] != "completed" for v in m.values()),  # noqa: E731
+                    max(v["rmse_y_m"] for p, v in m.items() if p != "straight")]
+    assert rk(res.metrics)[0] <= rk(res.baseline_metrics)[0]
+    assert rk(res.metrics)[1] <= rk(res.baseline_metrics)[1] * (1 + res.settings["rmse_tol"]) + 1e-12
+    d = res.to_dict()
+    assert set(d["comparison"]) == set(res.metrics) and d["improved"] == res.improved
+
+
+def test_out_never_overwrites_silently(tmp_path, capsys):
+    existing = tmp_path / "gains.toml"
+    existing.write_text("# mine\n")
+    assert main(["tune", "--budget", "1", "--dask", "off", "--no-progress", "--out", str(existing)]) == 2
+    assert "exists; choose another name or pass --force" in capsys.readouterr().err
+    assert existing.read_text() == "# mine\n"
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text("[bsrvh]\nK_head = 1.0\n")
+    assert main(["tune", "--budget", "1", "--dask", "off", "--no-progress", "--config", str(cfg), "--out", str(cfg),
+                 "--force"]) == 2
+    assert "is the --config file" in capsys.readouterr().err

@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-__all__ = ["add_config_args", "emit_json", "load_cfg"]
+__all__ = ["add_config_args", "emit_json", "load_cfg", "write_text_atomic"]
 
 
 def add_config_args(p: argparse.ArgumentParser, trailers: bool = True) -> None:
@@ -29,3 +29,20 @@ def emit_json(obj: Any) -> None:
         sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
     except ValueError as exc:
         raise RuntimeError(f"result contains a non-finite number: {exc}") from None
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary sibling and a rename: never a half-written file."""
+    import os
+    import tempfile
+
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".bsrvh-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise

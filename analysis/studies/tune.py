@@ -190,6 +190,17 @@ class TuneResult:
     settings: dict = field(default_factory=dict)
     filter_stats: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
+    start_passed_filter: bool = True
+
+    @property
+    def improved(self) -> bool:
+        """Whether the search found gains other than the start (the start is itself a candidate)."""
+        return not np.array_equal(np.asarray(self.gains), np.asarray(self.baseline_gains))
+
+    def comparison(self) -> dict:
+        """Per path: ``(start, tuned)`` RMSE_y (m) and status, for the plain statement of what changed."""
+        return {p: dict(rmse_y_m=(self.baseline_metrics[p]["rmse_y_m"], m["rmse_y_m"]),
+                        status=(self.baseline_metrics[p]["status"], m["status"])) for p, m in self.metrics.items()}
 
     @property
     def completed_all(self) -> bool:
@@ -217,7 +228,8 @@ class TuneResult:
                                   metrics=self.baseline_metrics, linear=linear_summary(self.baseline_linearization),
                                   margins=self.baseline_margins.to_dict()),
                     settings=self.settings, filter=self.filter_stats, evaluated=int(self.history.cparams.shape[0]),
-                    wall_time_s=self.wall_time_s)
+                    improved=self.improved, start_passed_filter=self.start_passed_filter,
+                    comparison=self.comparison(), wall_time_s=self.wall_time_s)
 
     def plot(self, out_png: str | None = None):
         """Search history (max curved RMSE_y per evaluation, best so far) and the eigenvalues."""
@@ -304,6 +316,9 @@ def tune(cfg: Config, settings: TuneSettings | None = None, paths: Sequence[str]
 
     base = straight.model.gains
     base_ev = sweep(cfg, base[None, :], paths, client=client, progress=bar.update)
+    start_ok = passes(base)
+    if start_ok:  # the start is a candidate: the result is never ranked below it
+        evals.append(base_ev)
     n_global = min(budget, max(1, math.ceil(global_fraction * budget)))
     rows, tries = [], 0
     while len(rows) < n_global and tries < 200 * budget:
@@ -360,7 +375,7 @@ def tune(cfg: Config, settings: TuneSettings | None = None, paths: Sequence[str]
     return TuneResult(cfg=cfg, gains=best, metrics=best_row, linearization=lin, margins=margins(lin),
                       baseline_gains=base, baseline_metrics=base_ev.row(0), baseline_linearization=base_lin,
                       baseline_margins=margins(base_lin), history=hist, history_keys=keys, settings=settings,
-                      filter_stats=stats, wall_time_s=time.perf_counter() - t0)
+                      filter_stats=stats, wall_time_s=time.perf_counter() - t0, start_passed_filter=start_ok)
 
 
 def tune_on_cluster(cfg: Config, address: str | None = None, n_workers: int = 2, processes: bool | None = None,

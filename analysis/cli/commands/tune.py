@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, write_text_atomic
 from analysis.config.methods import TuneSettings
 from analysis.errors import ConfigError
 
@@ -22,7 +22,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, metavar="S", help=f"random seed (default {d.seed})")
     p.add_argument("--sigma", type=float, metavar="1/S",
                    help=f"linear filter: required decay rate, max Re lambda <= -sigma (default {d.sigma:g} 1/s)")
-    p.add_argument("--out", metavar="FILE.toml", help="write the chosen gains as a configuration for --config")
+    p.add_argument("--out", metavar="FILE.toml", help="write the chosen gains as a configuration for --config "
+                   "(an existing file only with --force; never the --config file)")
+    p.add_argument("--force", action="store_true", help="allow --out to overwrite an existing file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--dask", metavar="ADDRESS", default="local",
                    help="'local' (default: a 2-worker local cluster), a scheduler address, or 'off'")
@@ -32,7 +34,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _check_out(path: str) -> None:
+def _check_out(path: str, config: str | None = None, force: bool = False) -> None:
     """Refuse an --out we could not write, before spending the budget."""
     if not path.lower().endswith(".toml"):
         raise ConfigError(f"--out {path}: the file name must end in .toml")
@@ -43,6 +45,10 @@ def _check_out(path: str) -> None:
         raise ConfigError(f"--out {path}: directory {parent} does not exist")
     if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise ConfigError(f"--out {path}: not writable")
+    if config is not None and os.path.exists(path) and os.path.samefile(path, config):
+        raise ConfigError(f"--out {path}: is the --config file; write the tuned gains to another file")
+    if os.path.exists(path) and not force:
+        raise ConfigError(f"--out {path}: exists; choose another name or pass --force to overwrite it")
 
 
 def _interval(iv) -> str:
@@ -87,6 +93,15 @@ def _text(res) -> str:
             psi = ", ".join(f"{x:.2f}" for x in m["psi_max_deg"])
             lines.append(f"  {p:<13}{m['status']:<10} RMSE_y {m['rmse_y_m']:.4f} m  |psi|max [{psi}] deg  "
                          f"C {m['completion_pct']:.2f} %")
+    lines.append("")
+    if not res.start_passed_filter:
+        lines.append("result: the start gains fail the linear filter, so they were not a candidate")
+    if not res.improved:
+        lines.append("result: no better gain set was found within the budget; the start gains are kept")
+    else:
+        lines.append("result: tuned against start, RMSE_y per path [m]: " + "; ".join(
+            f"{p} {a[0]:.4f} -> {a[1]:.4f}" + ("" if s[0] == s[1] else f" ({s[0]} -> {s[1]})")
+            for p, d in res.comparison().items() for a, s in [(d["rmse_y_m"], d["status"])]))
     return "\n".join(lines)
 
 
@@ -98,15 +113,14 @@ def run(args) -> int:
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be at least 1")
     if args.out:
-        _check_out(args.out)
+        _check_out(args.out, args.config, args.force)
     if args.plot:
         check_figure_name(args.plot)
     cfg = load_cfg(args)
     res = tune_on_cluster(cfg, address=args.dask, n_workers=args.workers, budget=args.budget, seed=args.seed,
                           sigma=args.sigma, progress=not args.no_progress)
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as fh:
-            fh.write(res.to_toml())
+        write_text_atomic(args.out, res.to_toml())
     if args.plot:
         res.plot(args.plot)
     if args.json:
