@@ -31,10 +31,21 @@ def check_figure_name(name: str, option: str = "--plot") -> None:
 
 
 def savefig(fig, out_png: str) -> None:
-    """Save and close; the caller turns an OSError into a one-line CLI error."""
+    """Save atomically (temporary sibling, then rename) and close; the caller turns an OSError into one line."""
+    import os
+    import tempfile
+
     try:
         check_figure_name(out_png)
-        fig.savefig(out_png, dpi=130, bbox_inches="tight")
+        suffix = os.path.splitext(out_png)[1]
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(out_png)), prefix=".bsrvh-", suffix=suffix)
+        os.close(fd)
+        try:
+            fig.savefig(tmp, dpi=130, bbox_inches="tight", format=suffix[1:].lower())
+            os.replace(tmp, out_png)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
     finally:
         _plt().close(fig)
 

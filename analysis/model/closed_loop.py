@@ -81,7 +81,6 @@ def _compile(N: int, reverse: bool, actuator: str) -> _Compiled:
     kappa = ca.SX.sym("kappa")
     p = ca.SX.sym("p", len(sym.params))
     u = ca.SX.sym("u")
-    dt = ca.SX.sym("dt")
     smap = {s: x[k] for k, s in enumerate(sym.state)}
     smap[sym.kappa] = kappa
     smap[sym.u] = u

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
 from analysis.errors import ConfigError
 
 
@@ -48,6 +48,7 @@ def run(args) -> int:
 
     cfg = load_cfg(args)
     kappa = resolve_curvature(args)
+    prepare_figure_dir(args.figures)  # before the computation, not after
     lin = linearize(cfg, kappa)
     verdict = assess(lin, cfg=cfg)
     marg = margins(lin)

@@ -7,7 +7,7 @@ Table 2 run already is the N = 3 run and is not repeated.
 
 from __future__ import annotations
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
 
 
 def register(sub) -> None:
@@ -24,6 +24,7 @@ def run(args) -> int:
     from analysis.studies.reproduce import reproduce_table2, reproduce_table3
 
     cfg = load_cfg(args)
+    prepare_figure_dir(args.figures)  # before the runs, not after
     rep = reproduce_table2(cfg)
     cfg3 = None
     if args.table3_config:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
-
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
 from analysis.config.methods import ROASettings
 
 
@@ -29,12 +27,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from analysis.errors import ConfigError
     from analysis.roa.estimate import DEFAULT_KAPPA, estimate_roa
 
     cfg = load_cfg(args)
-    if args.figures and not os.path.isdir(args.figures):
-        raise ConfigError(f"--figures {args.figures!r}: not a directory")
+    prepare_figure_dir(args.figures)  # created on every command that has --figures
     kappa = DEFAULT_KAPPA if args.kappa is None else args.kappa
     # a value out of range raises the one-line ConfigError of ROASettings (exit 2)
     res = estimate_roa(cfg, args.equilibrium, kappa=kappa, grid=args.grid, samples=args.samples, seed=args.seed,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file
 
 
 def register(sub) -> None:
@@ -20,14 +20,11 @@ def run(args) -> int:
     from analysis.config.paths import resolve_path
     from analysis.sim.simulate import simulate
 
-    if args.plot:
-        from analysis.plotting import check_figure_name
-
-        check_figure_name(args.plot)  # before the run, not after
+    prepare_figure_file(args.plot)  # before the run, not after
     cfg = load_cfg(args)
     path = resolve_path(args.path, cfg.run.path_ds_m)
     res = simulate(cfg, path, args.controller)
-    if args.plot:
+    if args.plot is not None:
         res.plot(args.plot)
     if args.json:
         emit_json(res.to_dict())

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg, write_text_atomic
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file, write_text_atomic
 from analysis.config.methods import TuneSettings
 from analysis.errors import ConfigError
 
@@ -106,7 +106,6 @@ def _text(res) -> str:
 
 
 def run(args) -> int:
-    from analysis.plotting import check_figure_name
     from analysis.studies.tune import tune_on_cluster
 
     TuneSettings.with_overrides(budget=args.budget, seed=args.seed, sigma=args.sigma)  # bad values: exit 2 now
@@ -114,8 +113,7 @@ def run(args) -> int:
         raise ConfigError(f"--workers {args.workers}: must be at least 1")
     if args.out:
         _check_out(args.out, args.config, args.force)
-    if args.plot:
-        check_figure_name(args.plot)
+    prepare_figure_file(args.plot)
     cfg = load_cfg(args)
     res = tune_on_cluster(cfg, address=args.dask, n_workers=args.workers, budget=args.budget, seed=args.seed,
                           sigma=args.sigma, progress=not args.no_progress)

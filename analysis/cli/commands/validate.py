@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg
+from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file
 
 
 def register(sub) -> None:
@@ -16,8 +16,9 @@ def register(sub) -> None:
 def run(args) -> int:
     from analysis.roa.casadi_check import validate
 
+    prepare_figure_file(args.plot)
     res = validate(load_cfg(args))
-    if args.plot:
+    if args.plot is not None:
         res.plot(args.plot)
     if args.json:
         emit_json(res.to_dict())

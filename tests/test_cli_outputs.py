@@ -1,0 +1,49 @@
+"""Output options are checked before any computation, and figure folders are created by every command.
+
+Before: ``simulate --plot ''`` was accepted (and wrote nothing), ``linearize --figures afile`` and an
+unwritable ``tune --plot`` failed only after the whole computation, and ``roa --figures`` refused a
+folder that did not exist yet while ``linearize --figures`` created it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from analysis.cli import main
+
+
+def _fails_fast(capsys, argv, needle, limit_s=5.0):
+    t0 = time.perf_counter()
+    assert main(argv) == 2
+    assert time.perf_counter() - t0 < limit_s  # rejected before the computation
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_empty_plot_name_is_rejected(capsys):
+    _fails_fast(capsys, ["simulate", "--path", "straight", "--plot", ""], "--plot '': must name a file")
+
+
+@pytest.mark.parametrize("argv", [
+    ["linearize", "--figures", "{f}"],
+    ["roa", "--figures", "{f}"],
+    ["reproduce", "--figures", "{f}"],
+])
+def test_figures_that_is_a_file_fails_before_the_computation(tmp_path, capsys, argv):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    _fails_fast(capsys, [a.format(f=f) for a in argv], "--figures")
+
+
+def test_plot_in_a_missing_folder_fails_before_the_run(tmp_path, capsys):
+    for argv in (["simulate", "--path", "straight"], ["validate"], ["tune", "--budget", "1", "--dask", "off"]):
+        _fails_fast(capsys, [*argv, "--plot", str(tmp_path / "nope" / "x.png")], "does not exist")
+
+
+def test_roa_creates_its_figures_folder(tmp_path):
+    d = tmp_path / "new" / "figs"
+    assert main(["roa", "--grid", "3", "--samples", "2", "--no-progress", "--figures", str(d)]) == 0
+    assert d.is_dir() and any(d.glob("*.png"))
+    assert not list(d.glob(".bsrvh-*"))  # figures are written through temporary siblings, none left
