@@ -64,14 +64,11 @@ def check_out_dir(out_dir: str) -> None:
 
     The probe never takes a fixed name, so a user file in ``out_dir`` is never touched.
     """
+    from analysis.outputs import prepare_figure_dir
+
     if not str(out_dir).strip():
         raise ConfigError("--out '': must name a directory (default: report)")
-    try:
-        os.makedirs(out_dir, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out_dir, prefix=".bsrvh-probe-"):
-            pass
-    except OSError as exc:
-        raise ConfigError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+    prepare_figure_dir(out_dir, "--out")
 
 
 @contextmanager

@@ -1,0 +1,72 @@
+"""Safe outputs: every file the tool writes goes through a temporary sibling and a rename, and every
+output option is checked before the computation that fills it.
+
+Examples
+--------
+>>> import tempfile, os
+>>> d = tempfile.mkdtemp()
+>>> write_text_atomic(os.path.join(d, "a.toml"), "x = 1\n")
+>>> sorted(os.listdir(d))
+['a.toml']
+"""
+
+from __future__ import annotations
+
+__all__ = ["prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary sibling and a rename: never a half-written file."""
+    import os
+    import tempfile
+
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".bsrvh-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def prepare_figure_file(name: str | None, option: str = "--plot") -> None:
+    """Check a figure file option before any computation: a name with a figure extension in a writable folder."""
+    if name is None:
+        return
+    import os
+
+    from analysis.errors import ConfigError
+    from analysis.plotting import check_figure_name
+
+    if not name.strip():
+        raise ConfigError(f"{option} '': must name a file ending in .png, .pdf or .svg")
+    check_figure_name(name, option)
+    if os.path.isdir(name):
+        raise ConfigError(f"{option} {name}: is a directory")
+    parent = os.path.dirname(os.path.abspath(name))
+    if not os.path.isdir(parent):
+        raise ConfigError(f"{option} {name}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError(f"{option} {name}: directory {parent} is not writable")
+
+
+def prepare_figure_dir(name: str | None, option: str = "--figures") -> None:
+    """Create a figure folder before any computation and prove it writable (uniquely named probe)."""
+    if name is None:
+        return
+    import os
+    import tempfile
+
+    from analysis.errors import ConfigError
+
+    if not name.strip():
+        raise ConfigError(f"{option} '': must name a directory")
+    try:
+        os.makedirs(name, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=name, prefix=".bsrvh-probe-"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"{option} {name}: cannot write there ({exc.strerror or exc})") from None
