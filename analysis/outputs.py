@@ -5,7 +5,7 @@ Examples
 --------
 >>> import tempfile, os
 >>> d = tempfile.mkdtemp()
->>> write_text_atomic(os.path.join(d, "a.toml"), "x = 1\n")
+>>> write_text_atomic(os.path.join(d, "a.toml"), "x = 1")
 >>> sorted(os.listdir(d))
 ['a.toml']
 """
