@@ -89,3 +89,40 @@ def test_check_json_has_no_nan_strings():
     from analysis.studies.check import _jsonable
 
     assert _jsonable({"a": float("nan"), "b": [float("inf"), 1.0]}) == {"a": None, "b": [None, 1.0]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("banner, needle", [(False, "no Dask scheduler answered"), (True, "not a Dask scheduler")])
+def test_dask_address_that_is_not_a_scheduler(capsys, banner, needle):
+    """A loopback service that accepts and never answers (hung > 150 s before) or sends a banner (2.82 EiB)."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    port = srv.getsockname()[1]
+    held = []
+
+    def accept():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            held.append(c)
+            if banner:
+                c.sendall(b"SSH-2.0-OpenSSH_9.2\r\n" * 4)
+
+    threading.Thread(target=accept, daemon=True).start()
+    try:
+        from analysis.studies.sweep import dask_client
+        from analysis.errors import ConfigError
+
+        with pytest.raises(ConfigError, match=needle):
+            with dask_client(f"tcp://127.0.0.1:{port}", timeout_s=3.0):
+                pass
+    finally:
+        srv.close()
+        for c in held:
+            c.close()

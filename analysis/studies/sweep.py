@@ -202,6 +202,40 @@ def _threadsafe_numba() -> bool:
         return False
 
 
+def _connect(Client, address: str, timeout_s: float):
+    """``Client(address)`` with the *whole* handshake bounded by ``timeout_s``, and every failure one line.
+
+    distributed's own ``timeout`` covers the TCP connect only: a service that accepts the connection but
+    never answers hung the CLI past 150 s, and one that sends a banner made the comm layer try to
+    allocate 2.82 EiB. The client is built in a daemon thread; if it is not ready in time, or raises
+    anything, the user gets a ConfigError that says what answered.
+    """
+    import threading
+
+    box: dict = {}
+
+    def build() -> None:
+        try:
+            box["client"] = Client(address, timeout=f"{timeout_s}s")
+        except BaseException as exc:  # noqa: BLE001 - reported to the user below, as one line
+            box["error"] = exc
+
+    th = threading.Thread(target=build, name="bsrvh-dask-connect", daemon=True)
+    th.start()
+    th.join(timeout_s + 2.0)
+    if th.is_alive():
+        raise ConfigError(f"--dask {address}: something accepted the connection but no Dask scheduler answered "
+                          f"within {timeout_s:g} s")
+    if "error" in box:
+        exc = box["error"]
+        if isinstance(exc, (MemoryError, ValueError, TypeError)) and not isinstance(exc, OSError):
+            raise ConfigError(f"--dask {address}: the service there is not a Dask scheduler "
+                              f"({type(exc).__name__} while reading its reply)") from None
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise ConfigError(f"--dask {address}: cannot connect to a Dask scheduler ({msg[:160]})") from None
+    return box["client"]
+
+
 @contextlib.contextmanager
 def dask_client(address: str | None = None, n_workers: int = 2, processes: bool | None = None,
                 timeout_s: float | None = None) -> Iterator:
@@ -245,11 +279,7 @@ def dask_client(address: str | None = None, n_workers: int = 2, processes: bool 
         finally:
             cluster.close()
         return
-    try:
-        client = Client(address, timeout=f"{timeout_s or CONNECT_TIMEOUT_S}s")
-    except (OSError, ValueError, TypeError) as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise ConfigError(f"--dask {address}: cannot connect to a Dask scheduler ({msg[:160]})") from None
+    client = _connect(Client, address, float(timeout_s or CONNECT_TIMEOUT_S))
     try:
         yield client
     finally:
