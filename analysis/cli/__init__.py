@@ -25,7 +25,7 @@ from analysis.errors import ConfigError
 __all__ = ["main"]
 
 #: Registered subcommands (module names in analysis/commands).
-COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize"]
+COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "config"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="bsrvh", description="Formal analysis of BS-RVH reverse path tracking for N trailers.")
     parser.add_argument("--version", action="version", version=f"bsrvh {__version__}")
+    level = parser.add_mutually_exclusive_group()
+    level.add_argument("-q", "--quiet", action="store_true", help="log errors only")
+    level.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
@@ -53,6 +56,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")  # files only; worker processes inherit it
     try:
         args = build_parser().parse_args(argv)
+        import logging
+
+        level = logging.ERROR if args.quiet else logging.DEBUG if args.verbose else logging.WARNING
+        if not logging.getLogger().handlers:  # a host application's (or pytest's) logging stays as it is
+            logging.basicConfig(format="bsrvh: %(levelname)s: %(name)s: %(message)s")
+        for name in ("analysis", "derivations", "distributed", "numba"):
+            logging.getLogger(name).setLevel(max(level, logging.INFO) if name in ("distributed", "numba") else level)
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"bsrvh: error: {exc}", file=sys.stderr)
