@@ -12,7 +12,7 @@ Examples
 
 from __future__ import annotations
 
-__all__ = ["prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
+__all__ = ["prepare_figure_dir", "prepare_figure_file", "prepare_series_file", "write_series", "write_text_atomic"]
 
 
 def write_text_atomic(path: str, text: str) -> None:
@@ -70,3 +70,46 @@ def prepare_figure_dir(name: str | None, option: str = "--figures") -> None:
             pass
     except OSError as exc:
         raise ConfigError(f"{option} {name}: cannot write there ({exc.strerror or exc})") from None
+
+
+#: File types a time series may be written as.
+SERIES_SUFFIXES = (".csv", ".npz")
+
+
+def prepare_series_file(name: str | None, option: str = "--out") -> None:
+    """Check a time-series output option before the run: ``.csv`` or ``.npz`` in a writable folder."""
+    if name is None:
+        return
+    import os
+
+    from analysis.errors import ConfigError
+
+    if not name.strip() or not name.lower().endswith(SERIES_SUFFIXES):
+        raise ConfigError(f"{option} {name!r}: must name a file ending in .csv or .npz")
+    parent = os.path.dirname(os.path.abspath(name))
+    if os.path.isdir(name) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        raise ConfigError(f"{option} {name}: cannot write there (is the folder {parent} there and writable?)")
+
+
+def write_series(path: str, columns: dict) -> None:
+    """Write named equal-length columns as CSV (header = the names, units in them) or ``.npz``, atomically."""
+    import io
+    import os
+    import tempfile
+
+    import numpy as np
+
+    if path.lower().endswith(".npz"):
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".bsrvh-", suffix=".npz")
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in columns.items()})
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return
+    buf = io.StringIO()
+    data = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
+    np.savetxt(buf, data, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+    write_text_atomic(path, buf.getvalue())

@@ -47,3 +47,23 @@ def test_roa_creates_its_figures_folder(tmp_path):
     assert main(["roa", "--grid", "3", "--samples", "2", "--no-progress", "--figures", str(d)]) == 0
     assert d.is_dir() and any(d.glob("*.png"))
     assert not list(d.glob(".bsrvh-*"))  # figures are written through temporary siblings, none left
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_simulate_exports_the_time_series_with_units(tmp_path, suffix):
+    import numpy as np
+
+    from analysis.config.params import load_config
+    from analysis.sim.simulate import simulate
+
+    out = tmp_path / f"run{suffix}"
+    assert main(["simulate", "--path", "straight", "--out", str(out)]) == 0
+    ref = simulate(load_config(), "straight").series()
+    if suffix == ".csv":
+        header = out.read_text().splitlines()[0].split(",")
+        assert header == list(ref) and header[0] == "t_s" and "e_y_m" in header  # units in every name
+        got = np.loadtxt(out, delimiter=",", skiprows=1)
+        assert np.array_equal(got, np.column_stack([np.asarray(v, float) for v in ref.values()]))  # %.17g: exact
+    else:
+        got = np.load(out)
+        assert all(np.array_equal(got[k], v) for k, v in ref.items())

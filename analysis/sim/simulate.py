@@ -198,6 +198,21 @@ class SimResult:
         """Rate-limited share, largest command step and increment spread of the steering."""
         return steering_chatter(self.delta, self.delta_cmd, self.setup.delta_rate_max * self.setup.dt)
 
+    def series(self) -> dict:
+        """The time series as named columns, units in the names (``t_s``, ``x0_m``, ``theta1_rad``, ``e_y_m``...).
+
+        One row per sample ``k`` at ``t = k dt``; ``psi_i_rad`` are the wrapped hitch angles. The order is the
+        column order of ``simulate --out run.csv``.
+        """
+        N = self.setup.N
+        cols = {"t_s": self.t, "x0_m": self.state[:, 0], "y0_m": self.state[:, 1]}
+        cols.update({f"theta{i}_rad": self.state[:, 2 + i] for i in range(N + 1)})
+        cols.update({f"psi{i}_rad": self.psi[:, i] for i in range(1, N + 1)})
+        cols.update({"delta_cmd_rad": self.delta_cmd, "delta_rad": self.delta, "e_y_m": self.e_y,
+                     "e_theta_rad": self.e_theta, "e_h_rad": self.e_h, "ref_index": self.j})
+        cols.update({f"v{i}_m_s": self.vel[:, i] for i in range(N + 1)})
+        return cols
+
     def to_dict(self) -> dict:
         """The CLI's ``simulate --json`` contract plus run context."""
         d = self.metrics.to_dict()

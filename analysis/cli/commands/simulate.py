@@ -1,8 +1,10 @@
-"""``bsrvh simulate --path NAME|FILE.csv [--trailers N] [--controller NAME] [--config FILE] [--json] [--plot OUT.png]``."""
+"""``bsrvh simulate --path NAME|FILE.csv [--trailers N] [--controller NAME] [--config FILE] [--json] [--plot OUT.png]
+[--out RUN.csv|RUN.npz]``."""
 
 from __future__ import annotations
 
 from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file
+from analysis.outputs import prepare_series_file, write_series
 
 
 def register(sub) -> None:
@@ -13,6 +15,8 @@ def register(sub) -> None:
     p.add_argument("--controller", default="bsrvh", help="controller name (default: bsrvh)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="write trajectories, hitch angles and steering")
+    p.add_argument("--out", metavar="RUN.csv|RUN.npz",
+                   help="write the time series (t, states, hitch angles, steering, errors; units in the column names)")
     p.set_defaults(func=run)
 
 
@@ -21,11 +25,14 @@ def run(args) -> int:
     from analysis.sim.simulate import simulate
 
     prepare_figure_file(args.plot)  # before the run, not after
+    prepare_series_file(args.out)
     cfg = load_cfg(args)
     path = resolve_path(args.path, cfg.run.path_ds_m)
     res = simulate(cfg, path, args.controller)
     if args.plot is not None:
         res.plot(args.plot)
+    if args.out is not None:
+        write_series(args.out, res.series())
     if args.json:
         emit_json(res.to_dict())
     else:
