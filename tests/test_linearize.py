@@ -134,9 +134,18 @@ def test_stability_verdict_unstable_gains(cfg2):
     assert growth_rate(simulate_modified(cfg, horizon_s=120.0)[0], cfg.run.dt_s, 120.0) > 0
 
 
-@pytest.mark.xfail(strict=True, reason="shown failing: the analysis finds K_psi1 = 1 (others as the paper) unstable")
 def test_hurwitz_check_fails_for_unstable_gains(cfg2):
-    assert linearize(cfg2, gains={"K_psi1": 1.0}).hurwitz
+    """The check can fail: with K_psi1 = 1 (others as the paper) the same analysis finds the loop unstable.
+
+    This used to be a strict xfail (``assert ...hurwitz`` expected to fail), which every run listed like a
+    known bug; it is the same property stated directly.
+    """
+    from analysis.linear.stability import assess
+
+    lin = linearize(cfg2, gains={"K_psi1": 1.0})
+    v = assess(lin, cfg=cfg2)
+    assert not lin.hurwitz and v.verdict == "unstable" and not v.routh_hurwitz and v.agree
+    assert linearize(cfg2).hurwitz  # and the paper's K_psi1 = 2 is stable
 
 
 @pytest.mark.parametrize("gx,gy", [("K_head", "K_psi1"), ("K_psi2", "K_psi1"), ("K_ct", "K_soft")])

@@ -114,6 +114,7 @@ class Linearization:
     K: np.ndarray
     dt: float
     reduced: ReducedEq23
+    cfg: Config | None = field(default=None, repr=False)  # the configuration linearised (gain overrides applied)
     eigenvalues_ct: np.ndarray = field(init=False)
     eigenvalues_dt: np.ndarray = field(init=False)
 
@@ -227,4 +228,4 @@ def linearize(model: ClosedLoop | Config, kappa: float = 0.0, gains: dict | None
     coeffs = (1.0, g.K_head, eq.u_N_m_s * g.K_head * c)
     red = ReducedEq23(coefficients=coeffs, eigenvalues=_sorted_eig(Ar), u_N_m_s=eq.u_N_m_s, c_inv_m=c)
     return Linearization(N=cfg.N, kappa=float(kappa), equilibrium=eq, names=model.names, A=A, A_ol=A_ol, B=B, K=K,
-                         dt=cfg.run.dt_s, reduced=red)
+                         dt=cfg.run.dt_s, reduced=red, cfg=cfg)

@@ -165,6 +165,8 @@ def assess(lin: Linearization, tol: float = HURWITZ_TOL, cfg: Config | None = No
     """
     eig = lin.eigenvalues_ct
     verdict, mr = hurwitz_verdict(eig, tol)
+    if cfg is not None and lin.cfg is not None:
+        cfg = lin.cfg  # the gains actually linearised (``linearize(..., gains=...)``), not the caller's
     if cfg is not None and lin.kappa == 0.0 and cfg.N <= SYMBOLIC_ROUTH_MAX_N:
         coeffs, routh = straight_routh(cfg)
         coeffs, routh, src = coeffs.ravel(), routh.ravel(), "symbolic"
