@@ -105,7 +105,8 @@ OPTIONS = {
 @given(st.sampled_from(sorted(OPTIONS)).flatmap(
     lambda cmd: st.tuples(st.just(cmd), st.lists(st.tuples(st.sampled_from(OPTIONS[cmd]), GARBAGE),
                                                  min_size=1, max_size=3))))
-def test_fuzzed_arguments(capsys, cmd_opts):
+def test_fuzzed_arguments(tmp_path, monkeypatch, capsys, cmd_opts):
+    monkeypatch.chdir(tmp_path)  # garbage such as ``--figures -1`` is a valid folder name: create it there
     cmd, opts = cmd_opts
     argv = [cmd]
     if cmd == "path":
