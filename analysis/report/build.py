@@ -24,6 +24,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
+from analysis.config.provenance import package_provenance, provenance
 from analysis.config.params import Config, load_config
 from analysis.errors import ConfigError
 from analysis.report import findings as report_findings
@@ -95,7 +96,8 @@ def staged_output(out_dir: str):
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool = True) -> Report:
+def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool = True,
+                 config_path: str | None = None) -> Report:
     """Build every section for the configurations ``{N: Config}``, writing figures into ``out_dir/figures``.
 
     Parameters
@@ -108,6 +110,8 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
         Show a tqdm bar on stderr.
     parallel : bool
         Run the N = 3 region of attraction and CasADi checks in a worker process.
+    config_path : str, optional
+        The ``--config`` file the configurations came from (named, hashed and diffed in the report).
     """
     from tqdm import tqdm
 
@@ -115,6 +119,8 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     steps = report_sections.STEPS
     bar = tqdm(total=len(steps) + 1, desc="bsrvh report", unit="section", disable=not progress, leave=True)
     ctx = Context(cfgs, out_dir, lambda s: bar.set_postfix_str(s, refresh=True))
+    ctx.provenance = {n: provenance(c, config_path if config_path is not None and load_config(config_path).N == n
+                                    else None) for n, c in cfgs.items()}
     pool = None
     if parallel and 3 in cfgs:
         pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("fork"))
@@ -139,17 +145,6 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     meta = dict(trailers=sorted(cfgs), section_times_s=times, build_time_s=round(time.perf_counter() - t0, 2),
-                configs={str(n): c.to_dict() for n, c in cfgs.items()}, commit=_commit())
+                configs={str(n): c.to_dict() for n, c in cfgs.items()},
+                provenance={str(n): p for n, p in ctx.provenance.items()}, **package_provenance())
     return Report(sections=sections, meta=meta)
-
-
-def _commit() -> str | None:
-    """The git commit of the working tree, if there is one (for provenance only)."""
-    import subprocess
-
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=os.path.dirname(os.path.abspath(__file__)))
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None

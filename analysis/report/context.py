@@ -244,6 +244,7 @@ class Context:
         self.fig_dir = os.path.join(out_dir, "figures")
         self.progress = progress
         self.results: dict = {}
+        self.provenance: dict = {}  # {N: analysis.config.provenance.provenance(...)}
         self.worker: Future | None = None
 
     def fig(self, fig_or_path, name: str) -> str:

@@ -95,7 +95,7 @@ def to_html(rep: Report, out_dir: str) -> str:
     nav = " ".join(f'<a href="#{s.key}">{html.escape(s.title.split(" (")[0])}</a>' for s in rep.sections)
     live = [s.title for s in rep.sections if s.available]
     parts = [f"<h1>BS-RVH stability report</h1><p class='meta'>N = {', '.join(map(str, m.get('trailers', [])))}; "
-             f"commit {html.escape(str(m.get('commit')))}; sections built in {m.get('build_time_s', 0):.1f} s "
+             f"bsrvh {html.escape(str(m.get('version')))}, commit {html.escape(str(m.get('commit')))}; sections built in {m.get('build_time_s', 0):.1f} s "
              f"({len(live)} of {len(rep.sections)} sections available). Reproduce with <code>bsrvh report</code>."
              f"</p><nav>{nav}</nav>"]
     for s in rep.sections:
@@ -118,7 +118,7 @@ def to_markdown(rep: Report) -> str:
     """The report as Markdown; figures are linked as ``figures/*.png``."""
     m = rep.meta
     out = ["# BS-RVH stability report", "",
-           f"N = {', '.join(map(str, m.get('trailers', [])))}; commit {m.get('commit')}; sections built in "
+           f"N = {', '.join(map(str, m.get('trailers', [])))}; bsrvh {m.get('version')}, commit {m.get('commit')}; sections built in "
            f"{m.get('build_time_s', 0):.1f} s. Reproduce with `bsrvh report`.", ""]
     for s in rep.sections:
         out += [f"## {s.title}", ""]

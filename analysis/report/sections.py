@@ -35,9 +35,21 @@ def config_section(ctx: Context) -> Section:
     for ref in config_reference():
         sec_name, key = ref["key"].split(".", 1)
         rows.append([ref["key"], ref["unit"], *[fmt(vals[n][sec_name][key]) for n in ns], ref["meaning"]])
-    sec.text("Embedded defaults: N = 2 is the paper's Table 1 with the Section 3.3 gains; N = 3 is Section 4.4 "
-             "(L_3 = 2.5 m, v0 = -0.25 m/s) with gains found by `bsrvh tune`, because the paper gives none for "
-             "N = 3 (see the Table 3 section and docs/three_trailers.md). Keys: docs/user_guide.md.")
+    prov = getattr(ctx, "provenance", {}) or {}
+    user = {n: p for n, p in prov.items() if p["source"] != "embedded default"}
+    if not user:
+        sec.text("Embedded defaults: N = 2 is the paper's Table 1 with the Section 3.3 gains; N = 3 is Section 4.4 "
+                 "(L_3 = 2.5 m, v0 = -0.25 m/s) with gains found by `bsrvh tune`, because the paper gives none for "
+                 "N = 3 (see the Table 3 section and docs/three_trailers.md). Keys: docs/user_guide.md.")
+    for n, p in sorted(user.items()):
+        diffs = p["differs_from_default"]
+        listed = "; ".join(f"{k} = {fmt(d['value'])} (default {fmt(d['default'])})" for k, d in diffs.items())
+        sec.text(f"N = {n} comes from {p['source']} (SHA-256 {p['sha256'][:16]}…): "
+                 + (f"{len(diffs)} value(s) differ from the embedded default: {listed}. " if diffs else
+                    "every value equals the embedded default. ")
+                 + ("This is not the paper's setup: the comparisons with the paper's tables below compare a "
+                    "different vehicle or controller with the published numbers." if not p["paper_setup"] else
+                    "This is the paper's setup."))
     sec.table(["key", "unit", *[f"N = {n}" for n in ns], "meaning"], rows)
     sec.data = {str(n): vals[n] for n in ns}
     return sec

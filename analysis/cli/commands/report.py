@@ -35,7 +35,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     cfgs = resolve_configs(args.config)
     with staged_output(args.out) as stage:  # nothing in --out changes unless the whole report is built
-        rep = build_report(cfgs, stage, progress=not args.no_progress, parallel=not args.serial)
+        rep = build_report(cfgs, stage, progress=not args.no_progress, parallel=not args.serial,
+                           config_path=args.config)
         staged = write_report(rep, stage)
         wall = round(time.perf_counter() - t0, 2)
         # the JSON gets the final wall time, measured after the HTML and Markdown were written
