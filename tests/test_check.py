@@ -56,3 +56,14 @@ def test_bad_input_exit_2(capsys, tmp_path):
     assert main(["check", "--config", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bsrvh.K_head" in err[0]
+
+
+def test_embedded_n3_default_passes_the_gate(capsys):
+    """``bsrvh check --trailers 3`` failed on the limsup form measured while a stage still remembered the
+    transient from before the final window (1.052 and 1.002 on the S-curve); the windowed bound always held."""
+    code = main(["check", "--json", "--trailers", "3"])
+    out = json.loads(capsys.readouterr().out)
+    failing = [c["name"] for c in out["checks"] if not c["passed"]]
+    assert code == 0 and not failing, failing
+    stage1 = next(c for c in out["checks"] if c["name"] == "bounds.s-curve.stage1")
+    assert stage1["value"] == pytest.approx(0.730, abs=0.01)

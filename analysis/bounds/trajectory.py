@@ -13,7 +13,13 @@ In the simulator's explicit-Euler time, Eq. (20) reads exactly
 (the discrete comparison lemma), whose limit is Eq. (22), ``limsup |e| <= wbar / K``. The check
 reports: the Eq. (20) residual on the trajectory; whether the windowed bound holds at every step;
 its tightness ``max_k |e_k| / bound_k`` (<= 1 iff it holds; near 1 means tight); and the limsup
-ratio over the final window, ``max |e| / (wbar / K)`` (<= 1: Eq. (22) holds as stated at the end).
+ratio at the end of the run, ``max |e| / (wbar / K)`` (<= 1: Eq. (22) holds as stated at the end). For
+that finite-time limsup, ``wbar`` is taken over a final window of ``max(window, 2 M)`` with ``M = 5 / K``
+(five time constants of the stage) and ``|e|`` only over its last part, after ``M``: ``|e|`` at the start
+of the window still carries ``(1 - K dt)^j |e|`` from before it. (Measuring ``|e|`` over the whole 5 s
+window made the N = 3 check fail, 1.052 and 1.002 on the S-curve, although the windowed bound held at
+every step: the window was 2.3 time constants of K_psi3 = 0.458 1/s, and stage 1's window began right
+after a burst of ``w``.)
 
 Note what the bound does and does not say: ``wbar`` contains ``psi_{i,d}'`` and ``d_{i-1}``, which
 depend on the state, so the bound holds on *every* trajectory, including ones that jackknife
@@ -49,6 +55,8 @@ BOUND_TOL = 1e-9
 NOISE_RAD = 1e-9
 #: Trailing window for wbar, s: five time constants of a K_psi = 1 1/s stage (e^-5 = 0.7 % memory).
 DEFAULT_WINDOW_S = 5.0
+#: Time constants (1 / K_psi) after which a stage has forgotten its state: e^-5 = 0.7 %.
+MEMORY_TIME_CONSTANTS = 5.0
 
 
 @dataclass(frozen=True)
@@ -165,10 +173,13 @@ def trajectory_bounds(res, window_s: float = DEFAULT_WINDOW_S) -> BoundsReport:
         # ratios of round-off-level numbers mean nothing: below NOISE_RAD both are treated as zero
         ee = np.where(np.abs(e[idx]) > NOISE_RAD, np.abs(e[idx]), 0.0)
         ratio = ee / np.maximum(bound[idx], NOISE_RAD)  # <= 1 exactly when the windowed bound holds
-        tail = idx[idx >= n - W] if idx.size else idx
-        if tail.size:
-            ee_f = float(np.max(np.abs(e[tail])))
-            w_f = float(np.max(w[max(0, n - 1 - W):n - 1]))
+        # limsup form at the end of the run: |e| over the final window, once the memory of what came before the
+        # window has decayed (MEMORY_TIME_CONSTANTS / K), against wbar over the whole window
+        mem = int(math.ceil(MEMORY_TIME_CONSTANTS / (K * dt))) if K > 0 else n
+        Wf = max(W, 2 * mem)
+        if n > Wf + 1:
+            ee_f = float(np.max(np.abs(e[n - (Wf - mem):])))
+            w_f = float(np.max(w[n - 1 - Wf:n - 1]))
             ratio_final = (ee_f if ee_f > NOISE_RAD else 0.0) / max(w_f / K, NOISE_RAD)
         else:
             ratio_final = math.nan
