@@ -24,6 +24,20 @@ from analysis.errors import ConfigError
 
 __all__ = ["main"]
 
+#: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
+SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate"}
+
+
+def _compile_notice(command: str) -> None:
+    """One line on stderr when the simulator's compiled-code cache is empty (numba compiles on first use)."""
+    import glob
+
+    cache = os.environ.get("NUMBA_CACHE_DIR", "")
+    if command in SIMULATING and not glob.glob(os.path.join(cache, "sim_*", "loop.*.nbi")):
+        print("bsrvh: compiling the simulator, once per install or code change (about 10-20 s) ...", file=sys.stderr,
+              flush=True)
+
+
 #: Registered subcommands (module names in analysis/commands).
 COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "config"]
 
@@ -63,6 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.basicConfig(format="bsrvh: %(levelname)s: %(name)s: %(message)s")
         for name in ("analysis", "derivations", "distributed", "numba"):
             logging.getLogger(name).setLevel(max(level, logging.INFO) if name in ("distributed", "numba") else level)
+        if not args.quiet:
+            _compile_notice(args.command)
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"bsrvh: error: {exc}", file=sys.stderr)
