@@ -195,19 +195,20 @@ def _offset(ctx: Context) -> list:
 
 
 def _roa(ctx: Context) -> Finding | None:
-    """Local stability: certified against simulated basin size (``None`` without region-of-attraction runs)."""
+    """Local stability: the Lyapunov estimate against simulated basin size (``None`` without region-of-attraction runs)."""
     res = ctx.results.get("roa")
     if not res:
         return None
     parts, fails = [], 0
     for (n, eq), r in sorted(res.items()):
         d = r.to_dict()
-        parts.append(f"N = {n} {eq}: e_y certified {d['certified_axis_extent']['e_y_m'] * 1e3:.2g} mm, simulated "
+        parts.append(f"N = {n} {eq}: e_y Lyapunov estimate {d['certified_axis_extent']['e_y_m'] * 1e3:.2g} mm, simulated "
                      f"{d['simulated_axis_extent']['e_y_m'] * 1e3:.2g} mm")
         fails += d["inside_estimate_failures"]
     return Finding("BS-RVH is locally stable about the path (Section 2.5).", "partly",
                    "; ".join(parts) + f". The basin is millimetre-sized; {fails} sampled starts inside the Lyapunov "
-                   "estimates failed (the certificate is consistent with simulation, and conservative).",
+                   "estimates failed (the estimate, optimised and sampled but not proved, is consistent with simulation and "
+                   "conservative).",
                    dict(inside_failures=fails), "region-of-attraction section")
 
 

@@ -506,7 +506,7 @@ def _roa(ctx: Context) -> Section:
     ctx.results["roa"] = res
     sec = Section("roa", title)
     sec.text("Lyapunov inner estimate {V <= c} (quadratic V from the linearisation; c from a CasADi/IPOPT "
-             "multi-start NLP on the saturated loop, verified by sampling) against batched simulations from sampled "
+             "multi-start NLP on the saturated loop, then checked by sampling; grade: optimised and sampled, not proved) against batched simulations from sampled "
              "initial states (report settings "
              f"{dict((k, getattr(ROA_SETTINGS, k)) for k in ('grid', 'samples', 'starts', 'verify_samples', 'seed'))}"
              "; `bsrvh roa` uses more). Extents are along each axis "

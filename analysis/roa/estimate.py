@@ -24,7 +24,7 @@ Two estimates, held against each other:
    as *timeout*.
 
 Axes (from ``x*``): ``e_y`` shifts the whole chain sideways, parallel to the path; ``e_theta``
-rotates the chain rigidly about the last axle; ``psi_i`` bends joint ``i`` only. The certified
+rotates the chain rigidly about the last axle; ``psi_i`` bends joint ``i`` only. The estimated
 extent along axis ``k`` is ``sqrt(c / P_kk)``; the simulated one is the smaller of the two
 directions, found by a coarse geometric scan and a bisection on the first failure.
 """

@@ -16,7 +16,7 @@ def _label(name: str) -> str:
 def plot_slice(res, sl: dict, out_png: str | None = None):
     """Classes on the slice grid (green converged, red jackknifed, grey timeout), ``{V <= c}`` over it.
 
-    The solid curve is the certified level ``c`` (full loop with saturations), the dashed one the
+    The solid curve is the Lyapunov estimate's level ``c`` (optimised and sampled, not proved) (full loop with saturations), the dashed one the
     saturation-free level; both are the ellipsoid's section with the slice plane through ``x*``.
     """
     import matplotlib.pyplot as plt
@@ -35,7 +35,7 @@ def plot_slice(res, sl: dict, out_png: str | None = None):
     Ps = ly.P[np.ix_([i, j], [i, j])]
     Lc = np.linalg.cholesky(Ps)
     circle = np.vstack([np.cos(t), np.sin(t)])
-    for level, style, lab in ((ly.level, "k-", "Lyapunov estimate V <= c"),
+    for level, style, lab in ((ly.level, "k-", "Lyapunov estimate V <= c\n(optimised, sampled; not proved)"),
                               (ly.level_free, "k--", "saturation-free level")):
         e = np.linalg.solve(Lc.T, circle * np.sqrt(level))
         ax.plot(ly.x_eq[i] + e[0], ly.x_eq[j] + e[1], style, lw=1.4, label=lab)

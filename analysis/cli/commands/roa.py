@@ -53,7 +53,7 @@ def run(args) -> int:
     print(f"  Lyapunov level c     {d['lyapunov_level']:.4g} (saturation-free {det['lyapunov_level_saturation_free']:.4g};"
           f" NLP {det['level_nlp']:.4g}, {det['verification_samples']} samples, "
           f"{det['verification_violations']} violations)")
-    print(f"  certified extent     {fmt(d['certified_axis_extent'])}")
+    print(f"  estimate extent      {fmt(d['certified_axis_extent'])}  (grade: optimised + sampled, not proved)")
     print(f"  simulated extent     {fmt(d['simulated_axis_extent'])}")
     s = d["sampled"]
     print(f"  sampled              {s['n']}: {s['converged']} converged, {s['jackknifed']} jackknifed, "
