@@ -43,9 +43,15 @@ def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
 
 
 def _validate(obj: Any, prefix: str) -> None:
-    """Check every field of the frozen dataclass ``obj`` against its metadata; store the normalised value."""
+    """Check every field of the frozen dataclass ``obj`` against its metadata (a range, or ``choices``);
+    store the normalised value."""
     for f in fields(obj):
-        object.__setattr__(obj, f.name, _check_number(f"{prefix}.{f.name}", getattr(obj, f.name), f.metadata))
+        value = getattr(obj, f.name)
+        if "choices" in f.metadata:
+            if value not in f.metadata["choices"]:
+                raise ConfigError(f"{prefix}.{f.name} = {value!r}: choose {' or '.join(f.metadata['choices'])}")
+            continue
+        object.__setattr__(obj, f.name, _check_number(f"{prefix}.{f.name}", value, f.metadata))
 
 
 @dataclass(frozen=True)
@@ -155,13 +161,7 @@ class TuneSettings:
                                                         "max or mean", choices=("max", "mean")))
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if "choices" in f.metadata:
-                if getattr(self, f.name) not in f.metadata["choices"]:
-                    raise ConfigError(f"tune.{f.name} = {getattr(self, f.name)!r}: choose "
-                                      f"{' or '.join(f.metadata['choices'])}")
-            else:
-                object.__setattr__(self, f.name, _check_number(f"tune.{f.name}", getattr(self, f.name), f.metadata))
+        _validate(self, "tune")
 
     @classmethod
     def with_overrides(cls, settings: "TuneSettings | None" = None, **overrides: Any) -> "TuneSettings":

@@ -119,8 +119,8 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     steps = report_sections.STEPS
     bar = tqdm(total=len(steps) + 1, desc="bsrvh report", unit="section", disable=not progress, leave=True)
     ctx = Context(cfgs, out_dir, lambda s: bar.set_postfix_str(s, refresh=True))
-    ctx.provenance = {n: provenance(c, config_path if config_path is not None and load_config(config_path).N == n
-                                    else None) for n, c in cfgs.items()}
+    user_n = load_config(config_path).N if config_path is not None else None  # the file is read once
+    ctx.provenance = {n: provenance(c, config_path if n == user_n else None) for n, c in cfgs.items()}
     pool = None
     if parallel and 3 in cfgs:
         pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("fork"))
