@@ -34,7 +34,8 @@ from typing import Any
 from analysis.config.params import _check_number, _p, _range_text
 from analysis.errors import ConfigError
 
-__all__ = ["CrossCheckSettings", "PathDimensions", "ROASettings", "TuneSettings", "method_settings_reference"]
+__all__ = ["CrossCheckSettings", "PathDimensions", "ProofSettings", "ROASettings", "TuneSettings",
+           "method_settings_reference"]
 
 
 def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
@@ -97,6 +98,39 @@ class ROASettings:
     def converged_tol(self) -> tuple[float, float]:
         """``(converged_tol_m, converged_tol_rad)``: the convergence tolerance (m, rad)."""
         return self.converged_tol_m, self.converged_tol_rad
+
+
+@dataclass(frozen=True)
+class ProofSettings:
+    """Settings of the interval-arithmetic region-of-attraction proof (:func:`analysis.roa.interval.certify.certify`).
+
+    ``budget_s`` is split: ``select_fraction`` of it scores the Lyapunov candidates, then the float
+    branch and bound gets ``search_fraction`` of what is left and the arb re-proof the rest. A box
+    still unproved at ``min_rel`` times its distance from ``x*`` (in ``sqrt V``) caps the level.
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range, or an unknown ``lyapunov`` choice.
+    """
+
+    budget_s: float = _s(120.0, "s", "wall-time budget of one proof", 1.0, 86400.0)
+    workers: int = _s(2, "processes", "worker processes of the branch and bound and of the arb re-proof", 1, 64,
+                      kind=int)
+    min_rel: float = _s(1e-3, "-", "smallest box half-width, relative to its sqrt(V) distance from x*", 1e-6, 0.5)
+    select_fraction: float = _s(0.1, "-", "share of the budget spent scoring the Lyapunov candidates", 0.0, 0.9)
+    search_fraction: float = _s(0.4, "-", "share of the remaining budget for the float branch and bound", 0.05, 0.95)
+    arb_depth: int = _s(3, "bisections", "bisections the arb re-proof may apply to a box the float filter accepted",
+                        0, 10, kind=int)
+    select_samples: int = _s(50000, "samples", "sampled states per Lyapunov candidate when scoring", 100, 10**7,
+                             kind=int)
+    seed: int = _s(0, "-", "seed of the candidate scoring", 0, 2**32 - 1, kind=int)
+    lyapunov: str = field(default="auto", metadata=dict(unit="-", doc="Lyapunov candidate: 'auto' (the best-scored "
+                          "of analysis.roa.interval.lyapunov.candidates) or 'identity' (Q = I only)",
+                          choices=("auto", "identity")))
+
+    def __post_init__(self) -> None:
+        _validate(self, "proof")
 
 
 @dataclass(frozen=True)
@@ -225,7 +259,7 @@ def method_settings_reference() -> list[dict[str, Any]]:
     """
     rows = []
     for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
-                        ("tune", TuneSettings)):
+                        ("tune", TuneSettings), ("proof", ProofSettings)):
         for f in fields(cls):
             allowed = (" or ".join(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,

@@ -1,0 +1,251 @@
+"""A region-of-attraction certificate: the proof of :mod:`~analysis.roa.interval.prove`, run within a budget.
+
+:func:`certify` builds the model (:mod:`~analysis.roa.interval.problem`), scores the Lyapunov
+candidates (:mod:`~analysis.roa.interval.lyapunov`), proves the contraction of a small inner ball,
+runs the float branch and bound nearest to ``x*`` first, re-proves every accepted box in arb, and
+returns a :class:`Certificate`:
+
+- ``level``: the largest ``c`` with ``V`` proved decreasing on ``{rho <= V <= c}`` (0 when nothing is
+  proved); grade ``proved-interval`` when it is positive, ``none`` otherwise;
+- ``verdict``: without a requested level, ``proved`` when ``level > 0``; on a requested level
+  (``level_requested``): ``proved`` (``level >= level_requested``), ``refuted`` (a point with ``V <= level_requested`` and a
+  non-negative decrease, re-checked in arb: the counterexample is reported with ``V`` and the
+  decrease), or ``undetermined`` (budget spent; ``left_fraction`` of the ball's volume unresolved);
+- a bracket ``[level, witness_V]``: the proved level and the smallest ``V`` of a point whose
+  decrease is proved non-negative, an upper bound for any proof with this ``V``.
+
+Examples
+--------
+>>> from analysis.config.params import load_config
+>>> from analysis.config.methods import ProofSettings
+>>> cert = certify(load_config(), "ct", 0.0, settings=ProofSettings(budget_s=30, workers=1))
+>>> cert.grade, cert.verdict in ("proved", "undetermined", "refuted")
+('proved-interval', True)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from analysis.config.methods import ProofSettings
+from analysis.config.params import Config
+from analysis.errors import ConfigError
+
+from . import prove
+from .lyapunov import Quadratic, candidates, sampled_level
+from .problem import MODEL_TEXT, Problem, build_problem
+
+__all__ = ["Certificate", "box_level", "certify", "certify_problem", "state_limits"]
+
+GRADE = "proved-interval"
+
+
+@dataclass
+class Certificate:
+    """Outcome of :func:`certify` (module docstring); ``to_dict()`` is the ``certified`` JSON object."""
+
+    model: str
+    N: int
+    kappa: float
+    names: tuple
+    x_eq: np.ndarray
+    quadratic: Quadratic
+    level: float
+    level_requested: float
+    verdict: str
+    rho: float
+    contraction: prove.Contraction
+    witness: np.ndarray | None
+    witness_V: float
+    witness_decrease: float
+    boxes_searched: int
+    boxes_proved: int
+    boxes_left: int
+    left_fraction: float
+    wall_s: dict
+    candidates: list = field(default_factory=list)
+    reason: str = ""
+
+    @property
+    def grade(self) -> str:
+        """``proved-interval`` when a non-trivial set is proved, else ``none``."""
+        return GRADE if self.level > 0.0 else "none"
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.quadratic.P
+
+    def extents(self, level: float | None = None) -> dict:
+        """Half-widths of ``{V <= level}`` along each state axis (default the proved level), by name."""
+        e = self.quadratic.extents(self.level if level is None else level)
+        n = len(self.names) - (1 if self.names[-1] == "delta" else 0)
+        out = {"e_y_m": float(e[0]), "e_theta_rad": float(e[1]), "psi_rad": [float(v) for v in e[2:n][::-1]]}
+        if self.names[-1] == "delta":
+            out["delta_rad"] = float(e[-1])
+        return out
+
+    def to_dict(self) -> dict:
+        """JSON-ready: grade, model, level, rho, boxes, wall time, extents, and the data to re-check it."""
+        fin = lambda v: None if v is None or not math.isfinite(v) else float(v)  # noqa: E731
+        return {
+            "grade": self.grade, "model": self.model, "model_text": MODEL_TEXT[self.model], "trailers": self.N,
+            "kappa_inv_m": self.kappa, "level": self.level, "level_requested": self.level_requested,
+            "verdict": self.verdict, "reason": self.reason, "rho": self.rho,
+            "bracket": [self.level, fin(self.witness_V)],
+            "counterexample": None if self.witness is None else {
+                "x": self.witness.tolist(), "V": self.witness_V, "decrease": self.witness_decrease,
+                "decrease_is": "V'(x)" if self.model != "euler" else "V(F(x)) - V(x)"},
+            "boxes_searched": self.boxes_searched, "boxes_proved": self.boxes_proved, "boxes_left": self.boxes_left,
+            "left_fraction": self.left_fraction, "wall_s": self.wall_s, "extents": self.extents(),
+            "contraction": self.contraction.to_dict(), "lyapunov": self.quadratic.label,
+            "candidates": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in self.candidates], "state_order": list(self.names), "x_eq": self.x_eq.tolist(),
+            "W": self.quadratic.W.tolist(), "P": self.P.tolist(),
+            "V": "V(x) = |W (x - x_eq)|^2 exactly (binary64 W and x_eq); P = W^T W rounded",
+        }
+
+
+def box_level(pb: Problem, q: Quadratic, limits: dict) -> float:
+    """Largest level whose ellipsoid keeps ``|x_k - 0| < limit`` for every ``{state index: limit}`` of ``limits``
+    (the jackknife angle for each ``psi_i``, ``delta_max`` for a steering state); ``inf`` without limits."""
+    if not limits:
+        return math.inf
+    Pinv = np.linalg.inv(q.P)
+    return min((lim - abs(pb.x_eq[k])) ** 2 / Pinv[k, k] for k, lim in limits.items()) * (1 - 1e-9)
+
+
+def state_limits(cfg: Config, pb: Problem) -> dict:
+    """``{state index: limit}``: the jackknife angle for each hitch angle, ``delta_max`` for a steering state (rad)."""
+    out = {k: math.radians(cfg.limits.psi_jackknife_deg) for k in range(2, 2 + cfg.N)}
+    if pb.names[-1] == "delta":
+        out[pb.n - 1] = math.radians(cfg.limits.delta_max_deg)
+    return out
+
+
+def _score(pb: Problem, cands: list, s: ProofSettings, limits: dict) -> tuple[int, list]:
+    """Score each candidate by the volume of its sampled critical level (directions concentrated near
+    the slow axes, where the thin regions with cubic terms winning lie; an upper bound of the provable)."""
+    rows = []
+    for q in cands:
+        box = min(box_level(pb, q, limits), 1.0)
+        lev, _ = sampled_level(pb, q, samples=s.select_samples, seed=s.seed, max_level=box)
+        lev2, _ = sampled_level(pb, q, samples=s.select_samples, seed=s.seed + 1, max_level=lev)
+        lev = min(lev, lev2)
+        rows.append({"lyapunov": q.label, "sampled_level": lev, "target": lev, "log_volume": q.log_volume(lev),
+                     "extents": q.extents(lev).tolist()})
+    best = int(np.argmax([r["log_volume"] for r in rows]))
+    return best, rows
+
+
+def certify(cfg: Config, model: str = "ct", kappa: float = 0.0, level: float | None = None,
+            settings: ProofSettings | None = None, witnesses: list | None = None) -> Certificate:
+    """Prove a region of attraction of ``model`` about the steady turn at ``kappa`` (module docstring).
+
+    Parameters
+    ----------
+    cfg : Config
+    model : {"ct", "ct-actuator", "euler"}
+    kappa : float
+        Reference curvature, 1/m (0: the straight line).
+    level : float, optional
+        The level to decide (proved / refuted / undetermined) for the chosen ``V``. Default: prove the
+        largest level up to the scored target (the sampled critical level, capped by the jackknife
+        angle) within the budget.
+    settings : ProofSettings, optional
+    witnesses : list of array, optional
+        Further counterexample candidates (states), for example an optimiser's, re-checked in arb.
+
+    Raises
+    ------
+    ConfigError
+        An unknown model, no equilibrium at ``kappa``, or a linearisation that is not stable.
+    """
+    pb = build_problem(cfg, model, kappa)
+    return certify_problem(pb, cfg.N, level=level, settings=settings, witnesses=witnesses,
+                           limits=state_limits(cfg, pb))
+
+
+def certify_problem(pb: Problem, N: int, level: float | None = None, settings: ProofSettings | None = None,
+                    witnesses: list | None = None, limits: dict | None = None,
+                    quadratic: Quadratic | None = None) -> Certificate:
+    """:func:`certify` for a prepared :class:`~analysis.roa.interval.problem.Problem` (any right-hand side).
+
+    ``limits`` caps the target level (:func:`box_level`); ``quadratic`` fixes ``V`` instead of scoring
+    the candidates.
+    """
+    s = ProofSettings() if settings is None else settings
+    if not isinstance(s, ProofSettings):
+        raise ConfigError("settings: must be an analysis.config.methods.ProofSettings")
+    if level is not None and not (math.isfinite(level) and level > 0):
+        raise ConfigError(f"--level {level!r}: must be a positive finite number")
+    t0 = time.perf_counter()
+    limits = limits or {}
+    cands = [quadratic] if quadratic is not None else candidates(pb)
+    if s.lyapunov == "identity":
+        cands = cands[:1]
+    best, rows = _score(pb, cands, s, limits)
+    q = cands[best]
+    target = float(level) if level is not None else min(rows[best]["target"], box_level(pb, q, limits))
+    t_select = time.perf_counter() - t0
+    remaining = max(s.budget_s - t_select, 1.0)
+    mats = prove._matrices(pb, q)
+    ctx = prove._ArbContext(pb, q)
+    con = prove.contraction(ctx, target)
+    t1 = time.perf_counter()
+    bs = prove.search(pb, q, target, con.rho, budget_s=remaining * s.search_fraction, min_rel=s.min_rel, mats=mats,
+                      workers=s.workers)
+    t_search = time.perf_counter() - t1
+    # the arb pass over the accepted boxes that matter, nearest first
+    zc = np.concatenate(bs.proved_zc) if bs.proved_zc else np.zeros((0, pb.n))
+    h = np.concatenate(bs.proved_h) if bs.proved_h else np.zeros((0, pb.n))
+    inner = prove._inner2(zc, h)
+    keep = inner < bs.level
+    zc, h, inner = zc[keep], h[keep], inner[keep]
+    order = np.argsort(inner)
+    zc, h, inner = zc[order], h[order], inner[order]
+    t2 = time.perf_counter()
+    arb_budget = max(s.budget_s - (t2 - t0), 1.0)
+    res = prove.reprove(pb, q, zc, h, workers=s.workers, depth=s.arb_depth, budget_s=arb_budget)
+    t_arb = time.perf_counter() - t2
+    proved_level = bs.level
+    failed = np.flatnonzero(res != 1)
+    if failed.size:
+        proved_level = min(proved_level, float(inner[failed[0]]))
+    reason = ""
+    if not con.proved:
+        proved_level, reason = 0.0, "the contraction of the inner ball could not be proved"
+    elif proved_level <= con.rho:
+        proved_level = 0.0
+        reason = "no box beyond the inner ball was proved"
+    # counterexamples: the filter's and the caller's, re-checked in arb; the smallest V wins
+    w_best, wV, wdec = None, math.inf, math.nan
+    for x in ([bs.witness] if bs.witness is not None else []) + list(witnesses or []):
+        V, dec = prove.arb_point(ctx, np.asarray(x, dtype=float))
+        if dec >= 0 and V > 0 and float(V.upper()) < wV:
+            w_best, wV, wdec = np.asarray(x, dtype=float), float(V.upper()), float(dec.mid())
+    if level is None and proved_level > 0.0:
+        verdict = "proved"  # of the reported level; the bracket says how close to the best this V allows
+    elif level is not None and proved_level >= target:
+        verdict = "proved"
+    elif w_best is not None and wV <= target:
+        verdict = "refuted"
+        reason = reason or f"a point with V = {wV:.6g} <= {target:.6g} has a non-negative decrease"
+    else:
+        verdict = "undetermined"
+        if not reason:
+            reason = ("budget spent" if bs.exhausted or (res == -1).any() else
+                      "boxes stayed unproved at the smallest size")
+    left = int(np.sum(res == -1)) + (0 if not bs.exhausted else 1)
+    return Certificate(
+        model=pb.model, N=N, kappa=pb.kappa, names=pb.names, x_eq=pb.x_eq, quadratic=q, level=proved_level,
+        level_requested=target, verdict=verdict, rho=con.rho, contraction=con, witness=w_best, witness_V=wV,
+        witness_decrease=wdec, boxes_searched=bs.boxes, boxes_proved=int(np.sum(res == 1)), boxes_left=left,
+        left_fraction=float(bs.left_fraction + (np.sum(np.prod(2 * h[res == -1], axis=1)) / max(
+            math.pi ** (pb.n / 2) / math.gamma(pb.n / 2 + 1) * target ** (pb.n / 2), 1e-300) if (res == -1).any()
+            else 0.0)),
+        wall_s={"select": round(t_select, 2), "search": round(t_search, 2), "arb": round(t_arb, 2),
+                "total": round(time.perf_counter() - t0, 2)},
+        candidates=rows, reason=reason)
