@@ -1,9 +1,14 @@
-"""``bsrvh roa [--equilibrium straight|curvature] [--trailers N] [--config FILE] [--json] [--figures DIR]``."""
+"""``bsrvh roa [--equilibrium straight|curvature] [--method estimate|interval] [--model ct|ct-actuator|euler]
+[--budget SECONDS] [--level C] [--trailers N] [--config FILE] [--json] [--figures DIR]``.
+
+``--method estimate`` (default) is the optimised-and-sampled Lyapunov level against the simulated basin;
+``--method interval`` adds a proof (:mod:`analysis.roa.interval`), graded ``proved-interval``.
+"""
 
 from __future__ import annotations
 
 from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
-from analysis.config.methods import ROASettings
+from analysis.config.methods import ProofSettings, ROASettings
 
 
 def register(sub) -> None:
@@ -20,6 +25,20 @@ def register(sub) -> None:
     p.add_argument("--samples", type=int, default=d.samples, metavar="N",
                    help=f"random initial states, half in a box, half inside the estimate (default {d.samples})")
     p.add_argument("--seed", type=int, default=d.seed, help=f"random seed (default {d.seed})")
+    dp = ProofSettings()
+    p.add_argument("--method", choices=("estimate", "interval"), default="estimate",
+                   help="estimate: optimised + sampled level (default); interval: also prove a level")
+    p.add_argument("--model", choices=("ct", "ct-actuator", "euler"), default="ct",
+                   help="model of the proof: continuous ideal steering, continuous with the steering state, or the "
+                        "simulator's Euler map (default ct)")
+    p.add_argument("--budget", type=float, default=dp.budget_s, metavar="SECONDS",
+                   help=f"wall-time budget of the proof (default {dp.budget_s:g})")
+    p.add_argument("--level", type=float, default=None, metavar="C",
+                   help="decide this level of V (proved / refuted / undetermined) instead of the largest provable")
+    p.add_argument("--lyapunov", choices=("auto", "identity"), default=dp.lyapunov,
+                   help="V: best-scored candidate (default) or Q = I only")
+    p.add_argument("--workers", type=int, default=dp.workers, metavar="N",
+                   help=f"worker processes of the proof (default {dp.workers})")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the slice figures (PNG) into DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -36,8 +55,22 @@ def run(args) -> int:
     res = estimate_roa(cfg, args.equilibrium, kappa=kappa, grid=args.grid, samples=args.samples, seed=args.seed,
                        progress=not args.no_progress)
     paths = res.plot(args.figures) if args.figures else []
+    cert = None
+    if args.method == "interval":
+        from analysis.roa.interval.certify import certify
+
+        settings = ProofSettings(budget_s=args.budget, workers=args.workers, lyapunov=args.lyapunov)
+        cert = certify(cfg, args.model, 0.0 if args.equilibrium == "straight" else kappa, level=args.level,
+                       settings=settings, witnesses=[res.lyap.witness] if args.model == "ct" else None)
+        if args.figures:
+            from analysis.roa.plot import plot_certified
+
+            paths += plot_certified(res, [cert], args.figures)
     if args.json:
-        emit_json(res.to_dict())
+        out = res.to_dict()
+        if cert is not None:
+            out = interval_json(out, cert)
+        emit_json(out)
         return 0
     d = res.to_dict()
     det = d["details"]
@@ -60,6 +93,40 @@ def run(args) -> int:
           f"{s['timeout']} timeout")
     print(f"  inside the estimate  {det['inside_estimate_samples']} samples, {d['inside_estimate_failures']} failures")
     print(f"  wall time            {det['wall_time_s']:.1f} s")
+    if cert is not None:
+        c = cert.to_dict()
+        print(f"  proof ({c['grade']}) model {c['model']}: {c['model_text']}")
+        print(f"    V                  {c['lyapunov']}; verdict {c['verdict']}"
+              + (f" ({c['reason']})" if c["reason"] else ""))
+        print(f"    proved level       {c['level']:.4g}   bracket [{c['bracket'][0]:.4g}, "
+              + ("none found" if c["bracket"][1] is None else f"{c['bracket'][1]:.4g}") + "]"
+              + f"   inner ball rho {c['rho']:.3g} ({c['contraction']['rule']})")
+        print(f"    proved extent      {fmt(c['extents'])}")
+        print(f"    boxes              {c['boxes_proved']} proved in arb, {c['boxes_left']} left "
+              f"({c['left_fraction']:.3g} of the volume); wall {c['wall_s']['total']:.1f} s "
+              f"(select {c['wall_s']['select']:.1f}, search {c['wall_s']['search']:.1f}, arb {c['wall_s']['arb']:.1f})")
+        if c["counterexample"] is not None:
+            ce = c["counterexample"]
+            print(f"    counterexample     V = {ce['V']:.4g}, {ce['decrease_is']} = {ce['decrease']:.3g} at "
+                  f"x = ({', '.join(f'{v:.6g}' for v in ce['x'])})")
     for p in paths:
         print(f"  figure               {p}")
     return 0
+
+
+def interval_json(estimate: dict, cert) -> dict:
+    """``roa --method interval --json``: ``certified`` (the proof), ``estimate`` (today's level with its grade),
+    the simulated extents and the proved / simulated ratio per axis."""
+    c = cert.to_dict()
+    sim = estimate["simulated_axis_extent"]
+    ratio = {k: (None if not sim.get(k) else c["extents"][k] / sim[k]) for k in ("e_y_m", "e_theta_rad")}
+    ratio["psi_rad"] = [p / s if s else None for p, s in zip(c["extents"]["psi_rad"], sim["psi_rad"])]
+    return {
+        "certified": c,
+        "estimate": {"grade": "optimised", "model": "ct", "level": estimate["lyapunov_level"],
+                     "extents": estimate["certified_axis_extent"], "note": "IPOPT multi-start level checked by "
+                     "dense sampling; not proved (V with Q = I)"},
+        "simulated_axis_extent": sim,
+        "proved_over_simulated": ratio,
+        "estimate_details": estimate,
+    }

@@ -69,7 +69,8 @@ def _ipow(x: arb, k: int) -> arb:
     return out
 
 
-def evaluate(tape: Tape, state: list, params: list, grad: bool = True) -> list:
+def evaluate(tape: Tape, state: list, params: list, grad: bool = True, force: dict | None = None,
+             kinks: list | None = None) -> list:
     """Balls of every output of ``tape`` over the box ``state`` (list of arb) at ``params`` (list of arb or float).
 
     Returns
@@ -77,6 +78,9 @@ def evaluate(tape: Tape, state: list, params: list, grad: bool = True) -> list:
     list of tuple
         Per output ``(value, gradient)``; the gradient is a list of ``n_state`` balls (zeros where the
         output does not depend on the state), or None when ``grad`` is False.
+
+    ``force`` and ``kinks`` as in :func:`analysis.roa.interval.floatbox.evaluate` (``kinks`` is a list
+    that receives the state-dependent ``min``/``max`` nodes whose extremum is not certain).
     """
     n = tape.n_state
     pi = arb.pi()
@@ -163,6 +167,8 @@ def evaluate(tape: Tape, state: list, params: list, grad: bool = True) -> list:
             if grad and (G[a[0]] is not None or G[a[1]] is not None):
                 den = x * x + y * y
                 g = _scale(1 / den, _add(_scale(x, G[a[0]]), _scale(-y, G[a[1]])))
+        elif op in ("min", "max") and force is not None and k in force:
+            V[k], g = V[a[force[k]]], (G[a[force[k]]] if grad else None)
         elif op in ("min", "max"):
             vals = [V[j] for j in a]
             is_min = op == "min"
@@ -176,6 +182,8 @@ def evaluate(tape: Tape, state: list, params: list, grad: bool = True) -> list:
                     # argument j can attain the extremum unless it is certainly beaten by another one
                     cand = [j for j, w in enumerate(vals)
                             if not any((vals[i] < w) if is_min else (vals[i] > w) for i in range(len(vals)) if i != j)]
+                    if kinks is not None and len(cand) > 1 and not nd.const:
+                        kinks.append(k)
                     hull = None
                     for j in cand:
                         gj = grads[j] if grads[j] is not None else [zero] * n

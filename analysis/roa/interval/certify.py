@@ -10,7 +10,8 @@ returns a :class:`Certificate`:
 - ``verdict``: without a requested level, ``proved`` when ``level > 0``; on a requested level
   (``level_requested``): ``proved`` (``level >= level_requested``), ``refuted`` (a point with ``V <= level_requested`` and a
   non-negative decrease, re-checked in arb: the counterexample is reported with ``V`` and the
-  decrease), or ``undetermined`` (budget spent; ``left_fraction`` of the ball's volume unresolved);
+  decrease), or ``undetermined`` (budget spent; ``left_fraction`` of the target ball's volume, beyond the proved
+  level, unresolved);
 - a bracket ``[level, witness_V]``: the proved level and the smallest ``V`` of a point whose
   decrease is proved non-negative, an upper bound for any proof with this ``V``.
 
@@ -243,9 +244,7 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
         model=pb.model, N=N, kappa=pb.kappa, names=pb.names, x_eq=pb.x_eq, quadratic=q, level=proved_level,
         level_requested=target, verdict=verdict, rho=con.rho, contraction=con, witness=w_best, witness_V=wV,
         witness_decrease=wdec, boxes_searched=bs.boxes, boxes_proved=int(np.sum(res == 1)), boxes_left=left,
-        left_fraction=float(bs.left_fraction + (np.sum(np.prod(2 * h[res == -1], axis=1)) / max(
-            math.pi ** (pb.n / 2) / math.gamma(pb.n / 2 + 1) * target ** (pb.n / 2), 1e-300) if (res == -1).any()
-            else 0.0)),
+        left_fraction=float(1.0 - (min(proved_level, target) / target) ** (pb.n / 2)),
         wall_s={"select": round(t_select, 2), "search": round(t_search, 2), "arb": round(t_arb, 2),
                 "total": round(time.perf_counter() - t0, 2)},
         candidates=rows, reason=reason)

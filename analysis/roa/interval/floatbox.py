@@ -170,6 +170,15 @@ def _full(shape):
     return np.full(shape, -_INF), np.full(shape, _INF)
 
 
+def _ambiguous(vals, out, is_min, batch) -> np.ndarray:
+    """(B,) whether more than one argument can attain the extremum ``out`` in the box."""
+    if is_min:
+        cand = [np.broadcast_to(l <= out[1], (batch,)) for l, _ in vals]
+    else:
+        cand = [np.broadcast_to(h >= out[0], (batch,)) for _, h in vals]
+    return np.sum(cand, axis=0) > 1
+
+
 def _extremum(vals, grads, is_min, n_state, batch):
     """``min``/``max`` of intervals with the Clarke gradient hull (module docstring)."""
     los = [v[0] for v in vals]
@@ -193,7 +202,8 @@ def _extremum(vals, grads, is_min, n_state, batch):
     return (lo, hi), (glo, ghi)
 
 
-def evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray, params: np.ndarray, grad: bool = True) -> list:
+def evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray, params: np.ndarray, grad: bool = True,
+             force: dict | None = None, kinks: dict | None = None) -> list:
     """Enclose every output of ``tape`` over boxes ``[lo, hi]`` (B, n_state) at parameter values ``params``.
 
     Returns
@@ -201,6 +211,10 @@ def evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray, params: np.ndarray, gra
     list of tuple
         Per output ``(lo, hi, glo, ghi)``: value bounds (B,) and gradient bounds (B, n_state) (``None``
         when ``grad`` is False).
+
+    ``force`` maps a ``min``/``max`` node to the argument position it returns (one smooth branch of the
+    saturation); ``kinks``, when given, is filled with ``{node: (B,) bool}``, the boxes in which each
+    state-dependent ``min``/``max`` node's extremum is not certain.
     """
     B, n = lo.shape
     params = np.asarray(params, dtype=float)
@@ -316,8 +330,13 @@ def evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray, params: np.ndarray, gra
                 okb = ok[..., None] if np.ndim(ok) else ok
                 g = (np.where(okb, glo, -_INF), np.where(okb, ghi, _INF))
         elif op in ("min", "max"):
-            V[k], g = _extremum([V[j] for j in a], [G[j] for j in a] if grad else [None] * len(a),
-                                op == "min", n, B)
+            if force is not None and k in force:
+                V[k], g = V[a[force[k]]], (G[a[force[k]]] if grad else None)
+            else:
+                V[k], g = _extremum([V[j] for j in a], [G[j] for j in a] if grad else [None] * len(a),
+                                    op == "min", n, B)
+                if kinks is not None and not nd.const:
+                    kinks[k] = _ambiguous([V[j] for j in a], V[k], op == "min", B)
         else:  # pragma: no cover - build_tape admits only the ops above
             raise ValueError(f"unknown tape op {op}")
         if grad:

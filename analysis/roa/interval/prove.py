@@ -31,6 +31,7 @@ arb (:mod:`~analysis.roa.interval.arbbox`), spread over worker processes; only t
 
 from __future__ import annotations
 
+import itertools
 import math
 import multiprocessing as mp
 import time
@@ -115,19 +116,21 @@ def _sup_products(alo, ahi, blo, bhi):
     return np.maximum(np.maximum(alo * blo, alo * bhi), np.maximum(ahi * blo, ahi * bhi))
 
 
-def _float_bound(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray,
-                 loss: bool = False) -> tuple[np.ndarray, ...]:
-    """Float upper bound of the decrease on each box, its float value at the box centre and (``loss``)
-    each side's share of the gap between the two, (B, n): the side to split."""
+def _bound_core(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray, force: dict | None = None,
+                kinks: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(upper bound, centre value, ``|W| |J(X) - A| |W^-1|``) of the decrease on each box, with the
+    saturation nodes of ``force`` held on one branch."""
     absZ = np.abs(Zc) + H
     dx_mid = Zc @ fd.Wi.T
     dx_rad = _up(H @ fd.absWi.T + absZ @ fd.Wi_rad.T + np.abs(dx_mid) * _SLACK)
     X_lo, X_hi = pb.x_eq + dx_mid - dx_rad, pb.x_eq + dx_mid + dx_rad
     c_rad = _up(np.abs(Zc) @ fd.Wi_rad.T + np.abs(dx_mid) * _SLACK)
     Xc_lo, Xc_hi = pb.x_eq + dx_mid - c_rad, pb.x_eq + dx_mid + c_rad
+    n = pb.n
+    B = Zc.shape[0]
     with np.errstate(all="ignore"):
-        box = evaluate(pb.tape, X_lo, X_hi, pb.params, grad=True)
-        cen = evaluate(pb.tape, Xc_lo, Xc_hi, pb.params, grad=False)
+        box = evaluate(pb.tape, X_lo, X_hi, pb.params, grad=True, force=force, kinks=kinks)
+        cen = evaluate(pb.tape, Xc_lo, Xc_hi, pb.params, grad=False, force=force)
         f_lo = np.stack([o[0] for o in cen], axis=1)
         f_hi = np.stack([o[1] for o in cen], axis=1)
         J_lo = np.stack([o[2] for o in box], axis=1)
@@ -137,10 +140,14 @@ def _float_bound(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray,
         r_mid = 0.5 * (f_lo + f_hi) - base - dx_mid @ pb.A.T
         r_rad = _up(0.5 * (f_hi - f_lo) + c_rad @ np.abs(pb.A).T + np.abs(r_mid) * _SLACK
                     + np.abs(dx_mid) @ np.abs(pb.A).T * _SLACK)
-        D = np.maximum(np.abs(J_lo - pb.A), np.abs(J_hi - pb.A))  # |J(X) - A| (B, n, n)
-        m = np.einsum("bij,bj->bi", D, H @ fd.absWi.T)
         s_mid = r_mid @ fd.W.T
-        s_rad = _up(r_rad @ fd.absW.T + m @ fd.absW.T + np.abs(s_mid) * _SLACK)
+        s_base = r_rad @ fd.absW.T + np.abs(s_mid) * _SLACK
+        # mean-value form: W (J(X) - A) W^-1 [-h, h]
+        D = np.maximum(np.abs(J_lo - pb.A), np.abs(J_hi - pb.A))  # |J(X) - A| (B, n, n)
+        u = H @ fd.absWi.T  # |W^-1| h: the half-widths of x - x_c
+        E1 = fd.absW @ D @ fd.absWi  # |W| |J(X) - A| |W^-1| (B, n, n)
+        s_rad1 = s_base + np.einsum("bik,bk->bi", E1, H)
+        s_rad = _up(s_rad1)
         Mz = Zc @ fd.M.T
         quad = _up(_quad_upper(fd, Zc, H))
         if pb.discrete:
@@ -154,14 +161,54 @@ def _float_bound(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray,
             t2 = 2.0 * np.sum(_sup_products(Zc - H, Zc + H, s_mid - s_rad, s_mid + s_rad), axis=1)
             U = quad + _up(t2)
             centre = np.einsum("bi,bi->b", Zc, Mz) + 2.0 * np.sum(Zc * s_mid, axis=1)
-    U = np.where(np.isfinite(U), U, np.inf)
+    return np.where(np.isfinite(U), U, np.inf), centre, E1
+
+
+#: Most saturation kinks a box may straddle for its branches to be bounded one by one (2^k evaluations).
+MAX_BRANCH_KINKS = 3
+
+
+def _branches(tape, nodes: tuple) -> list[dict]:
+    """Every assignment of the ``min``/``max`` nodes to one of their arguments."""
+    return [dict(zip(nodes, c)) for c in itertools.product(*[range(len(tape.nodes[k].args)) for k in nodes])]
+
+
+def _float_bound(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray,
+                 loss: bool = False) -> tuple[np.ndarray, ...]:
+    """Float upper bound of the decrease on each box, its float value at the box centre and (``loss``)
+    each side's share of the gap between the two, (B, n): the side to split.
+
+    A box that straddles saturation kinks (at most :data:`MAX_BRANCH_KINKS`) and is not proved with the
+    Clarke enclosure is bounded branch by branch: at each point the loop *is* one of its smooth
+    branches, so the decrease is at most the largest of the branches' bounds over the box.
+    """
+    kinks: dict = {}
+    U, centre, E1 = _bound_core(pb, fd, Zc, H, kinks=kinks)
+    if kinks:
+        nodes = np.array(sorted(kinks))
+        amb = np.stack([kinks[k] for k in nodes], axis=1)
+        retry = (U >= 0) & (amb.sum(axis=1) >= 1) & (amb.sum(axis=1) <= MAX_BRANCH_KINKS)
+        if np.any(retry):
+            keys = np.packbits(amb, axis=1, bitorder="little")
+            rows = np.flatnonzero(retry)
+            for key in np.unique(keys[rows], axis=0):
+                grp = rows[np.all(keys[rows] == key, axis=1)]
+                sel = tuple(int(k) for k in nodes[amb[grp[0]]])
+                Ub = np.full(grp.size, -np.inf)
+                for br in _branches(pb.tape, sel):
+                    Ui, _, _ = _bound_core(pb, fd, Zc[grp], H[grp], force=br)
+                    Ub = np.maximum(Ub, Ui)
+                U[grp] = np.minimum(U[grp], Ub)
     if not loss:
         return U, centre
+    absZ = np.abs(Zc) + H
     with np.errstate(all="ignore"):
-        E = np.einsum("ij,bjk,kl->bil", fd.absW, D, fd.absWi)  # |W| |J - A| |W^-1|
-        share = 2.0 * np.einsum("bi,bik->bk", absZ, E) * H + 2.0 * np.abs(np.diag(fd.M)) * np.abs(Zc) * H
+        # each side's share of the bound's excess over the centre value: d(bound)/dh_k * h_k
+        share = 2.0 * np.einsum("bi,bik->bk", absZ, E1) * H + 2.0 * np.abs(np.diag(fd.M)) * np.abs(Zc) * H
         share = np.where(np.isfinite(share), share, H)
     return U, centre, share
+
+
 
 
 # --------------------------------------------------------------------------------------------- arb proof
@@ -175,7 +222,8 @@ class _ArbContext:
         self.params = [arb(float(v)) for v in pb.params]
 
 
-def arb_decrease(ctx: _ArbContext, zc: np.ndarray, h: np.ndarray) -> arb:
+def arb_decrease(ctx: _ArbContext, zc: np.ndarray, h: np.ndarray, force: dict | None = None,
+                 kinks: list | None = None) -> arb:
     """Rigorous ball containing an upper bound of the decrease over the box ``zc + [-h, h]`` (module docstring)."""
     pb, m = ctx.pb, ctx.m
     n = pb.n
@@ -186,8 +234,8 @@ def arb_decrease(ctx: _ArbContext, zc: np.ndarray, h: np.ndarray) -> arb:
     dXc = m["Wi"] * zcm
     X = [ctx.x_eq[i] + dX[i, 0] for i in range(n)]
     Xc = [ctx.x_eq[i] + dXc[i, 0] for i in range(n)]
-    box = arbbox.evaluate(pb.tape, X, ctx.params, grad=True)
-    cen = arbbox.evaluate(pb.tape, Xc, ctx.params, grad=False)
+    box = arbbox.evaluate(pb.tape, X, ctx.params, grad=True, force=force, kinks=kinks)
+    cen = arbbox.evaluate(pb.tape, Xc, ctx.params, grad=False, force=force)
     Ax = m["A"] * dXc
     r = arb_mat([[cen[i][0] - (ctx.x_eq[i] if pb.discrete else 0) - Ax[i, 0]] for i in range(n)])
     D = arb_mat([[box[i][1][j] for j in range(n)] for i in range(n)]) - m["A"]
@@ -467,8 +515,14 @@ def _worker_init(pb: Problem, q: Quadratic) -> None:
 
 
 def _prove_box(ctx: _ArbContext, zc: np.ndarray, h: np.ndarray, depth: int) -> bool:
-    """arb proof of one box, bisecting it (widest side) up to ``depth`` times where the ball bound is too wide."""
-    if bool(arb_decrease(ctx, zc, h) < 0):
+    """arb proof of one box, branch by branch across at most :data:`MAX_BRANCH_KINKS` saturation kinks,
+    bisecting it (widest side) up to ``depth`` times where the ball bound is too wide."""
+    kinks: list = []
+    if bool(arb_decrease(ctx, zc, h, kinks=kinks) < 0):
+        return True
+    sel = tuple(sorted(set(kinks)))
+    if 1 <= len(sel) <= MAX_BRANCH_KINKS and all(
+            bool(arb_decrease(ctx, zc, h, force=br) < 0) for br in _branches(ctx.pb.tape, sel)):
         return True
     if depth == 0:
         return False

@@ -77,6 +77,44 @@ class Tape:
         return len(self.nodes)
 
 
+def _split_trig(e, kind):
+    """``e = c * kind(u)`` with exactly one ``kind`` factor: ``(u, c)``, else None."""
+    if isinstance(e, kind):
+        return e.args[0], sp.S.One
+    if isinstance(e, sp.Mul):
+        hits = [a for a in e.args if isinstance(a, kind)]
+        if len(hits) == 1:
+            return hits[0].args[0], sp.Mul(*[a for a in e.args if a is not hits[0]])
+    return None
+
+
+def _unit_factor(c, u) -> bool:
+    """``c`` is 1 or ``(sin(u)^2 + cos(u)^2)^(-1/2)`` (which is 1): a factor that changes no angle."""
+    if c == 1:
+        return True
+    return (isinstance(c, sp.Pow) and c.exp == sp.Rational(-1, 2)
+            and sp.expand(c.base - sp.sin(u) ** 2 - sp.cos(u) ** 2) == 0)
+
+
+def _wrap_argument(y, x):
+    """``u`` (or ``-u``) when ``atan2(y, x)`` is Eq. (1)'s ``wrap``: ``y = +-c sin u``, ``x = c cos u``, ``c`` a unit factor.
+
+    sympy rewrites ``wrap(-u)`` as ``atan2(-sin u, cos u)`` and ``sin(wrap(u))`` as ``sin u / sqrt(sin^2 u +
+    cos^2 u)``; both are recognised, so that the angle is evaluated as itself.
+    """
+    sy, cx = _split_trig(y, sp.sin), _split_trig(x, sp.cos)
+    if sy is None or cx is None or sy[0] != cx[0]:
+        return None
+    u, c_y, c_x = sy[0], sy[1], cx[1]
+    if not _unit_factor(c_x, u):
+        return None
+    if c_y == c_x:
+        return u
+    if c_y == -c_x:
+        return -u
+    return None
+
+
 def build_tape(exprs, state: list, params: list) -> Tape:
     """Tape of ``exprs`` in the inputs ``state`` (differentiated) and ``params`` (held fixed).
 
@@ -137,8 +175,9 @@ def build_tape(exprs, state: list, params: list) -> Tape:
             raise ValueError(f"unsupported power {e}")
         if isinstance(e, sp.atan2):
             y, x = e.args
-            if isinstance(y, sp.sin) and isinstance(x, sp.cos) and y.args[0] == x.args[0]:
-                return push("wrap", (rec(y.args[0]),))
+            u = _wrap_argument(y, x)
+            if u is not None:
+                return push("wrap", (rec(u),))
             return push("atan2", (rec(y), rec(x)))
         if isinstance(e, (sp.Min, sp.Max)):
             return push("min" if isinstance(e, sp.Min) else "max", tuple(rec(a) for a in e.args))
