@@ -119,7 +119,7 @@ class ProofSettings:
                       kind=int)
     min_rel: float = _s(1e-3, "-", "smallest box half-width, relative to its sqrt(V) distance from x*", 1e-6, 0.5)
     select_fraction: float = _s(0.1, "-", "share of the budget spent scoring the Lyapunov candidates", 0.0, 0.9)
-    search_fraction: float = _s(0.3, "-", "share of the remaining budget for the float branch and bound", 0.05, 0.95)
+    search_fraction: float = _s(0.35, "-", "share of the remaining budget for the float branch and bound", 0.05, 0.95)
     arb_depth: int = _s(3, "bisections", "bisections the arb re-proof may apply to a box the float filter accepted",
                         0, 10, kind=int)
     select_samples: int = _s(50000, "samples", "sampled states per Lyapunov candidate when scoring", 100, 10**7,

@@ -12,6 +12,9 @@ Checks (each a :class:`Check` with ``name, passed, value, limit, evidence``):
 - ``saturation.<path>`` — the desired hitch-angle saturation is inactive (Eq. 26 residual zero), as
   Section 4.3 states for the nominal runs.
 - ``completion.<path>`` — the nominal run completes without jackknifing.
+- ``roa.proved.straight`` — a region of attraction about the straight equilibrium is *proved*
+  (:mod:`analysis.roa.interval`, model ``ct``, the best-scored ``V``, a 30 s budget): passes when the
+  proof's grade is ``proved-interval``; the proved level and its extents are the evidence.
 
 Examples
 --------
@@ -203,12 +206,31 @@ def _trajectory_checks(cfg: Config) -> list:
     return out
 
 
+#: Wall-time budget of the region-of-attraction proof in ``bsrvh check`` (s).
+ROA_CHECK_BUDGET_S = 30.0
+
+
+def _roa_checks(cfg: Config) -> list:
+    from analysis.config.methods import ProofSettings
+    from analysis.roa.interval.certify import certify
+
+    try:
+        cert = certify(cfg, "ct", 0.0, settings=ProofSettings(budget_s=ROA_CHECK_BUDGET_S))
+    except ConfigError as exc:  # e.g. a loop that is not Hurwitz: nothing can be proved
+        return [Check("roa.proved.straight", False, 0.0, "> 0 (proved-interval)", {"error": str(exc)})]
+    d = cert.to_dict()
+    return [Check("roa.proved.straight", cert.grade == "proved-interval", cert.level, "> 0 (proved-interval)",
+                  {k: d[k] for k in ("grade", "model", "lyapunov", "verdict", "reason", "bracket", "rho", "extents",
+                                     "boxes_proved", "wall_s")})]
+
+
 def run_checks(cfg: Config, progress=None) -> CheckReport:
     """Run every check for ``cfg``; ``progress(label)`` is called after each group."""
     checks = []
     for label, fn in (("symbolic identities", lambda: _symbolic_checks(cfg.N)),
                       ("Hurwitz conditions", lambda: _hurwitz_checks(cfg)),
-                      ("bounds on nominal runs", lambda: _trajectory_checks(cfg))):
+                      ("bounds on nominal runs", lambda: _trajectory_checks(cfg)),
+                      ("region-of-attraction proof", lambda: _roa_checks(cfg))):
         checks += fn()
         if progress is not None:
             progress(label)

@@ -81,8 +81,11 @@ class Certificate:
         return self.quadratic.P
 
     def extents(self, level: float | None = None) -> dict:
-        """Half-widths of ``{V <= level}`` along each state axis (default the proved level), by name."""
+        """Half-widths of ``{V <= level}`` along each state axis (default the proved level): for the vehicle,
+        ``e_y_m, e_theta_rad, psi_rad`` (psi_1 first) and ``delta_rad``; otherwise keyed by state name."""
         e = self.quadratic.extents(self.level if level is None else level)
+        if tuple(self.names[:2]) != ("e_y", "e_theta"):
+            return {str(k): float(v) for k, v in zip(self.names, e)}
         n = len(self.names) - (1 if self.names[-1] == "delta" else 0)
         out = {"e_y_m": float(e[0]), "e_theta_rad": float(e[1]), "psi_rad": [float(v) for v in e[2:n][::-1]]}
         if self.names[-1] == "delta":
@@ -99,7 +102,10 @@ class Certificate:
             "bracket": [self.level, fin(self.witness_V)],
             "counterexample": None if self.witness is None else {
                 "x": self.witness.tolist(), "V": self.witness_V, "decrease": self.witness_decrease,
-                "decrease_is": "V'(x)" if self.model != "euler" else "V(F(x)) - V(x)"},
+                "decrease_is": "V'(x)" if self.model != "euler" else "V(F(x)) - V(x)",
+                "refutes_requested_level": bool(self.witness_V <= self.level_requested),
+                "meaning": "a point whose decrease is proved non-negative (arb): no level at or above its V "
+                           "can be proved with this V"},
             "boxes_searched": self.boxes_searched, "boxes_proved": self.boxes_proved, "boxes_left": self.boxes_left,
             "left_fraction": self.left_fraction, "wall_s": self.wall_s, "extents": self.extents(),
             "contraction": self.contraction.to_dict(), "lyapunov": self.quadratic.label,

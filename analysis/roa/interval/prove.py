@@ -7,12 +7,13 @@ exact split ``f(x) = A (x - x*) + r(x)`` (``A`` any float matrix, so the split h
 - the Euler map: ``V(F(x)) - V(x) = z^T M z + 2 (Ã z)^T s + |s|^2``, ``Ã = W A W^-1``,
   ``M = Ã^T Ã - I``, ``s = W (F(x) - x* - A (x - x*))``.
 
-On a box ``z_c + [-h, h]`` the quadratic part is bounded above in centred form, ``z_c^T M z_c + 2 |M
-z_c|^T h`` (the term ``d^T M d`` is ``<= 0`` because every matrix in the enclosure of ``M`` is proved
-negative semidefinite once, by an arb Cholesky factorisation), and ``s`` in mean-value form,
-``s in W r(x_c) + W (J(X) - A) W^-1 [-h, h]`` with ``J(X)`` the interval Jacobian over the box
-(Clarke-gradient enclosures across saturation kinks, :mod:`~analysis.roa.interval.floatbox`). The
-quadratic part is thus exact at the centre, and the remainder is second order in the box size.
+``W`` is rotated so that ``M`` is diagonal (:func:`~analysis.roa.interval.lyapunov.quadratic`). On a
+box ``z_c + [-h, h]`` the quadratic part is then bounded coordinate by coordinate, ``sum_i M_ii
+min_box z_i^2`` (exact for the diagonal, plus the enclosure's tiny off-diagonal part times the
+box's largest ``|z_i z_j|``), and ``s`` in mean-value form, ``s in W r(x_c) + W (J(X) - A) W^-1 [-h,
+h]`` with ``J(X)`` the interval Jacobian over the box (Clarke-gradient enclosures across saturation
+kinks, :mod:`~analysis.roa.interval.floatbox`; a box across at most three kinks that fails is
+bounded again branch by branch). The remainder is second order in the box size.
 
 The search keeps boxes that meet ``{rho <= |z|^2 <= c}``: a box is *proved* when the upper bound is
 negative, dropped when it lies outside the ball or inside ``{|z|^2 < rho}``, and otherwise split along
@@ -291,12 +292,6 @@ def _certainly_pd(S: list) -> bool:
     return True
 
 
-def negative_semidefinite_M(ctx: _ArbContext) -> bool:
-    """Every matrix in the enclosure of ``M`` is negative definite (the centred form's ``d^T M d <= 0``)."""
-    n = ctx.pb.n
-    return _certainly_pd([[-ctx.m["M"][i, j] for j in range(n)] for i in range(n)])
-
-
 @dataclass(frozen=True)
 class Contraction:
     """The inner ball ``{V <= rho}`` and what proves it (module docstring)."""
@@ -465,8 +460,12 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
             cap = min(cap, float(np.min(inner)))
             out.left_fraction = float(np.sum(np.prod(2 * H, axis=1)) / ball_vol)
             break
-        if Zc.shape[0] > take:
-            sel = np.argpartition(inner, take)[:take]
+        # one dyadic shell at a time (|z|^2 within a factor 4 of the nearest box), at least a chunk and
+        # at most ``take`` boxes: the proved level then grows steadily until the budget runs out
+        near = int(np.sum(inner <= 4.0 * max(float(np.min(inner)), rho)))
+        size = min(max(near, chunk), take)
+        if Zc.shape[0] > size:
+            sel = np.argpartition(inner, size)[:size]
             mask = np.zeros(Zc.shape[0], dtype=bool)
             mask[sel] = True
             zc, h, Zc, H = Zc[mask], H[mask], Zc[~mask], H[~mask]
