@@ -205,11 +205,18 @@ def _roa(ctx: Context) -> Finding | None:
         parts.append(f"N = {n} {eq}: e_y Lyapunov estimate {d['certified_axis_extent']['e_y_m'] * 1e3:.2g} mm, simulated "
                      f"{d['simulated_axis_extent']['e_y_m'] * 1e3:.2g} mm")
         fails += d["inside_estimate_failures"]
+    proofs = ctx.results.get("roa_proofs") or {}
+    proved = {k: c for k, c in proofs.items() if c.grade == "proved-interval"}
+    text = "; ".join(parts) + f". The basin is millimetre-sized; {fails} sampled starts inside the Lyapunov " \
+        "estimates failed (the estimate, optimised and sampled but not proved, is consistent with simulation)."
+    if proved:
+        text += " Proved (interval arithmetic, model ct): " + "; ".join(
+            f"N = {n} {eq}: V <= {c.level:.3g} with e_y up to {c.extents()['e_y_m'] * 1e3:.2g} mm"
+            for (n, eq), c in sorted(proved.items())) + "."
     return Finding("BS-RVH is locally stable about the path (Section 2.5).", "partly",
-                   "; ".join(parts) + f". The basin is millimetre-sized; {fails} sampled starts inside the Lyapunov "
-                   "estimates failed (the estimate, optimised and sampled but not proved, is consistent with simulation and "
-                   "conservative).",
-                   dict(inside_failures=fails), "region-of-attraction section")
+                   text, dict(inside_failures=fails, proved_levels={f"N{n}_{eq}": c.level for (n, eq), c in
+                                                                   sorted(proved.items())}),
+                   "region-of-attraction section")
 
 
 def _casadi(ctx: Context) -> Finding | None:

@@ -529,11 +529,61 @@ def _roa(ctx: Context) -> Section:
             sec.figure(ctx.fig(fig, f"roa_N{n}_{eq}_{r.names[i]}_{r.names[j]}.png"),
                        f"N = {n}, {eq}: simulated basin on the ({r.names[i]}, {r.names[j]}) slice with the Lyapunov "
                        "estimate (solid) and its saturation-free level (dashed).")
-    sec.table(["N", "equilibrium", "level c", "e_y [mm] cert / sim", "e_theta [mrad] cert / sim",
-               "psi_1..psi_N [mrad] cert / sim", "sampled: conv / jk / timeout", "inside estimate, failures",
+    sec.table(["N", "equilibrium", "level c", "e_y [mm] estimate / sim", "e_theta [mrad] estimate / sim",
+               "psi_1..psi_N [mrad] estimate / sim", "sampled: conv / jk / timeout", "inside estimate, failures",
                "eigenvalues at x* [1/s]"], rows)
+    _proofs(ctx, sec, res, data)
     sec.data = data
     return sec
+
+
+#: Wall-time budget of each region-of-attraction proof in the report (s); ``bsrvh roa --method interval``
+#: takes ``--budget``.
+REPORT_PROOF_BUDGET_S = 20.0
+
+
+def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
+    """Proved regions (:mod:`analysis.roa.interval`, model ct) for the N = 2 cases, over the simulated basin."""
+    from analysis.config.methods import ProofSettings
+    from analysis.roa.estimate import DEFAULT_KAPPA
+    from analysis.roa.interval.certify import certify
+    from analysis.roa.plot import plot_certified
+
+    rows, certs = [], {}
+    for (n, eq), r in sorted(res.items()):
+        if n != 2:
+            continue
+        ctx.progress(f"roa proof N={n} {eq}")
+        cert = certify(ctx.cfgs[n], "ct", 0.0 if eq == "straight" else DEFAULT_KAPPA,
+                       settings=ProofSettings(budget_s=REPORT_PROOF_BUDGET_S), witnesses=[r.lyap.witness])
+        certs[(n, eq)] = cert
+        c, sim = cert.to_dict(), r.to_dict()["simulated_axis_extent"]
+        e = c["extents"]
+        rows.append([n, eq, c["lyapunov"], c["grade"], fmt(c["level"], 3),
+                     "none" if c["bracket"][1] is None else fmt(c["bracket"][1], 3),
+                     f"{e['e_y_m'] * 1e3:.3g} / {sim['e_y_m'] * 1e3:.3g}",
+                     f"{e['e_theta_rad'] * 1e3:.3g} / {sim['e_theta_rad'] * 1e3:.3g}",
+                     "; ".join(f"{a * 1e3:.3g} / {b * 1e3:.3g}" for a, b in zip(e["psi_rad"], sim["psi_rad"])),
+                     f"{c['wall_s']['total']:.0f}"])
+        data[f"N{n}_{eq}_proof"] = c
+        for fig, sl in zip(plot_certified(r, [cert]), r.slices):
+            i, j = sl["axes"]
+            sec.figure(ctx.fig(fig, f"roa_N{n}_{eq}_{r.names[i]}_{r.names[j]}_proved.png"),
+                       f"N = {n}, {eq}: the proved set (black, grade proved-interval) and the optimised estimate "
+                       f"(orange, not proved) over the simulated basin on the ({r.names[i]}, {r.names[j]}) slice.")
+    if not rows:
+        return
+    ctx.results["roa_proofs"] = certs
+    sec.text("Proved regions of attraction (grade proved-interval): V is proved to decrease on {rho <= V <= c} by "
+             "branch and bound with outward-rounded interval arithmetic on the loop as derived (every trigonometric "
+             "function and saturation kept), each accepted box proved again in arb ball arithmetic, and a "
+             "contraction argument inside {V <= rho}; model ct (continuous time, ideal steering), exact "
+             f"projection on the line or arc, {REPORT_PROOF_BUDGET_S:g} s per case. The bracket's upper end is the "
+             "smallest V of a point whose decrease is proved non-negative: no larger level can be proved with this V. "
+             "`bsrvh roa --method interval --model ct-actuator|euler` proves the models with the steering state "
+             "and the simulator's Euler map.")
+    sec.table(["N", "equilibrium", "V", "grade", "proved level c", "bracket upper end", "e_y [mm] proved / sim",
+               "e_theta [mrad] proved / sim", "psi_1..psi_N [mrad] proved / sim", "wall [s]"], rows)
 
 
 def _casadi(ctx: Context) -> Section:

@@ -211,14 +211,16 @@ def lyapunov_estimate(model: ClosedLoop, kappa: float, x_eq: np.ndarray, starts:
                                           eps)
     c = min(c_nlp, level_box)
     violations = 0
-    for it in range(20):  # dense sampling; each violation lowers c, then sample again at the new level
+    for it in range(40):  # dense sampling; each violation lowers c below it, then sample again at the new level
         count, v_bad, x_bad = vdot_violations(model, P, x_eq, kappa, c, samples, seed + 1 + it)
         violations += count
         if not count:
             break
-        c, witness = v_bad, x_bad
+        # strictly below the violating V (setting c = V put that point on the new boundary, whose samples
+        # then kept failing, so c shrank by one rounding step per pass); halve after 10 passes
+        c, witness = (0.99 if it < 10 else 0.5) * v_bad, x_bad
     else:
-        raise RuntimeError("Lyapunov level: dense sampling kept finding V' >= 0 after 20 reductions")
+        c = 0.0  # no level survived 40 reductions: the estimate is empty (reported, not raised)
     level = 0.999 * c
     # saturation-free level: smallest V where some saturation ratio reaches 1
     ratios = model.R(model.x)

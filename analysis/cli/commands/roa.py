@@ -39,6 +39,9 @@ def register(sub) -> None:
                    help="V: best-scored candidate (default) or Q = I only")
     p.add_argument("--workers", type=int, default=dp.workers, metavar="N",
                    help=f"worker processes of the proof (default {dp.workers})")
+    p.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run the proof's arb pass on a Dask scheduler (tcp://host:8786) or 'local' (default: "
+                        "--workers local processes)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the slice figures (PNG) into DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -60,8 +63,16 @@ def run(args) -> int:
         from analysis.roa.interval.certify import certify
 
         settings = ProofSettings(budget_s=args.budget, workers=args.workers, lyapunov=args.lyapunov)
-        cert = certify(cfg, args.model, 0.0 if args.equilibrium == "straight" else kappa, level=args.level,
-                       settings=settings, witnesses=[res.lyap.witness] if args.model == "ct" else None)
+        kap = 0.0 if args.equilibrium == "straight" else kappa
+        wit = [res.lyap.witness] if args.model == "ct" else None
+        if args.dask is None:
+            cert = certify(cfg, args.model, kap, level=args.level, settings=settings, witnesses=wit)
+        else:
+            from analysis.studies.sweep import dask_client
+
+            with dask_client(args.dask, n_workers=args.workers) as client:
+                cert = certify(cfg, args.model, kap, level=args.level, settings=settings, witnesses=wit,
+                               client=client)
         if args.figures:
             from analysis.roa.plot import plot_certified
 

@@ -132,23 +132,44 @@ def state_limits(cfg: Config, pb: Problem) -> dict:
     return out
 
 
+#: A candidate whose slowest decrease rate (the smallest |M_ii| of the whitened quadratic part) is below
+#: this fraction of the fastest is not proved in ``auto`` mode: its margin near x* is at the level of the
+#: ball arithmetic's rounding (measured: the Euler map's P - A_d^T P A_d = I gives 5e-9, and its arb
+#: re-proof fails next to the inner ball; the continuous Q = I gives 6.5e-6 and proves).
+MIN_MARGIN_RATIO = 1e-7
+
+
+def _margin_ratio(pb: Problem, q: Quadratic) -> float:
+    W = q.W
+    At = W @ pb.A @ np.linalg.inv(W)
+    M = At.T @ At - np.eye(pb.n) if pb.discrete else At + At.T
+    d = np.abs(np.diag(M))
+    return float(d.min() / d.max())
+
+
 def _score(pb: Problem, cands: list, s: ProofSettings, limits: dict) -> tuple[int, list]:
     """Score each candidate by the volume of its sampled critical level (directions concentrated near
-    the slow axes, where the thin regions with cubic terms winning lie; an upper bound of the provable)."""
+    the slow axes, where the thin regions with cubic terms winning lie; an upper bound of the provable);
+    with a steering state, by the volume of the section through ``delta = delta*``."""
     rows = []
+    # with a steering state, score the section through delta = delta*: the error-state extents users read
+    axes = pb.n - 1 if pb.names[-1] == "delta" else None
     for q in cands:
         box = min(box_level(pb, q, limits), 1.0)
         lev, _ = sampled_level(pb, q, samples=s.select_samples, seed=s.seed, max_level=box)
         lev2, _ = sampled_level(pb, q, samples=s.select_samples, seed=s.seed + 1, max_level=lev)
         lev = min(lev, lev2)
-        rows.append({"lyapunov": q.label, "sampled_level": lev, "target": lev, "log_volume": q.log_volume(lev),
-                     "extents": q.extents(lev).tolist()})
+        margin = _margin_ratio(pb, q)
+        usable = margin >= MIN_MARGIN_RATIO or len(cands) == 1
+        rows.append({"lyapunov": q.label, "sampled_level": lev, "target": lev, "margin_ratio": margin,
+                     "log_volume": q.log_volume(lev, axes) if usable else -math.inf, "extents": q.extents(lev).tolist(),
+                     **({} if usable else {"skipped": "decrease margin below MIN_MARGIN_RATIO of the fastest"})})
     best = int(np.argmax([r["log_volume"] for r in rows]))
     return best, rows
 
 
 def certify(cfg: Config, model: str = "ct", kappa: float = 0.0, level: float | None = None,
-            settings: ProofSettings | None = None, witnesses: list | None = None) -> Certificate:
+            settings: ProofSettings | None = None, witnesses: list | None = None, client=None) -> Certificate:
     """Prove a region of attraction of ``model`` about the steady turn at ``kappa`` (module docstring).
 
     Parameters
@@ -164,6 +185,8 @@ def certify(cfg: Config, model: str = "ct", kappa: float = 0.0, level: float | N
     settings : ProofSettings, optional
     witnesses : list of array, optional
         Further counterexample candidates (states), for example an optimiser's, re-checked in arb.
+    client : distributed.Client, optional
+        Run the arb re-proof on this Dask cluster (``bsrvh roa --dask ADDRESS``) instead of local processes.
 
     Raises
     ------
@@ -172,12 +195,12 @@ def certify(cfg: Config, model: str = "ct", kappa: float = 0.0, level: float | N
     """
     pb = build_problem(cfg, model, kappa)
     return certify_problem(pb, cfg.N, level=level, settings=settings, witnesses=witnesses,
-                           limits=state_limits(cfg, pb))
+                           limits=state_limits(cfg, pb), client=client)
 
 
 def certify_problem(pb: Problem, N: int, level: float | None = None, settings: ProofSettings | None = None,
                     witnesses: list | None = None, limits: dict | None = None,
-                    quadratic: Quadratic | None = None) -> Certificate:
+                    quadratic: Quadratic | None = None, client=None) -> Certificate:
     """:func:`certify` for a prepared :class:`~analysis.roa.interval.problem.Problem` (any right-hand side).
 
     ``limits`` caps the target level (:func:`box_level`); ``quadratic`` fixes ``V`` instead of scoring
@@ -197,30 +220,42 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
     q = cands[best]
     target = float(level) if level is not None else min(rows[best]["target"], box_level(pb, q, limits))
     t_select = time.perf_counter() - t0
-    remaining = max(s.budget_s - t_select, 1.0)
     mats = prove._matrices(pb, q)
     ctx = prove._ArbContext(pb, q)
     con = prove.contraction(ctx, target)
-    t1 = time.perf_counter()
-    bs = prove.search(pb, q, target, con.rho, budget_s=remaining * s.search_fraction, min_rel=s.min_rel, mats=mats,
-                      workers=s.workers)
-    t_search = time.perf_counter() - t1
-    # the arb pass over the accepted boxes that matter, nearest first
-    zc = np.concatenate(bs.proved_zc) if bs.proved_zc else np.zeros((0, pb.n))
-    h = np.concatenate(bs.proved_h) if bs.proved_h else np.zeros((0, pb.n))
-    inner = prove._inner2(zc, h)
-    keep = inner < bs.level
-    zc, h, inner = zc[keep], h[keep], inner[keep]
-    order = np.argsort(inner)
-    zc, h, inner = zc[order], h[order], inner[order]
-    t2 = time.perf_counter()
-    arb_budget = max(s.budget_s - (t2 - t0), 1.0)
-    res = prove.reprove(pb, q, zc, h, workers=s.workers, depth=s.arb_depth, budget_s=arb_budget)
-    t_arb = time.perf_counter() - t2
+    # float search and arb re-proof, alternated until the budget is spent or the search is complete
+    t_search = t_arb = 0.0
+    bs = None
+    done = 0  # accepted boxes already sent to arb
+    Zs, Hs, Is, Rs = [], [], [], []  # every accepted box, its |z|^2 lower bound and its arb result
+    while True:
+        left = s.budget_s - (time.perf_counter() - t0)
+        t1 = time.perf_counter()
+        bs = prove.search(pb, q, target, con.rho, budget_s=max(left * s.search_fraction, 0.5), min_rel=s.min_rel,
+                          mats=mats, workers=s.workers, resume=bs)
+        t_search += time.perf_counter() - t1
+        new_z = np.concatenate(bs.proved_zc[done:]) if len(bs.proved_zc) > done else np.zeros((0, pb.n))
+        new_h = np.concatenate(bs.proved_h[done:]) if len(bs.proved_h) > done else np.zeros((0, pb.n))
+        done = len(bs.proved_zc)
+        Zs.append(new_z)
+        Hs.append(new_h)
+        Is.append(prove._inner2(new_z, new_h))
+        Rs.append(np.full(new_z.shape[0], -1, dtype=np.int8))
+        zc, h, inner, res = (np.concatenate(v) for v in (Zs, Hs, Is, Rs))
+        todo = np.flatnonzero((inner < bs.level) & (res == -1))
+        todo = todo[np.argsort(inner[todo])]
+        t2 = time.perf_counter()
+        res[todo] = prove.reprove(pb, q, zc[todo], h[todo], workers=s.workers, depth=s.arb_depth,
+                                  budget_s=max(s.budget_s - (t2 - t0), 0.5), client=client)
+        t_arb += time.perf_counter() - t2
+        Zs, Hs, Is, Rs = [zc], [h], [inner], [res]
+        if not bs.exhausted or s.budget_s - (time.perf_counter() - t0) < 1.0:
+            break
+    relevant = inner < bs.level
     proved_level = bs.level
-    failed = np.flatnonzero(res != 1)
-    if failed.size:
-        proved_level = min(proved_level, float(inner[failed[0]]))
+    failed = relevant & (res != 1)
+    if failed.any():
+        proved_level = min(proved_level, float(inner[failed].min()))
     reason = ""
     if not con.proved:
         proved_level, reason = 0.0, "the contraction of the inner ball could not be proved"
@@ -243,13 +278,14 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
     else:
         verdict = "undetermined"
         if not reason:
-            reason = ("budget spent" if bs.exhausted or (res == -1).any() else
+            reason = ("budget spent" if bs.exhausted or (relevant & (res == -1)).any() else
                       "boxes stayed unproved at the smallest size")
-    left = int(np.sum(res == -1)) + (0 if not bs.exhausted else 1)
+    left = int(np.sum(relevant & (res == -1))) + (0 if bs.pending is None else int(bs.pending[0].shape[0]))
     return Certificate(
         model=pb.model, N=N, kappa=pb.kappa, names=pb.names, x_eq=pb.x_eq, quadratic=q, level=proved_level,
         level_requested=target, verdict=verdict, rho=con.rho, contraction=con, witness=w_best, witness_V=wV,
-        witness_decrease=wdec, boxes_searched=bs.boxes, boxes_proved=int(np.sum(res == 1)), boxes_left=left,
+        witness_decrease=wdec, boxes_searched=bs.boxes, boxes_proved=int(np.sum(relevant & (res == 1))),
+        boxes_left=left,
         left_fraction=float(1.0 - (min(proved_level, target) / target) ** (pb.n / 2)),
         wall_s={"select": round(t_select, 2), "search": round(t_search, 2), "arb": round(t_arb, 2),
                 "total": round(time.perf_counter() - t0, 2)},

@@ -54,10 +54,14 @@ class Quadratic:
         """``W^T W`` (rounded): the matrix of ``V``."""
         return self.W.T @ self.W
 
-    def log_volume(self, level: float) -> float:
-        """Log of the volume of ``{V <= level}`` up to the unit ball's constant: ``n/2 log c - log|det W|``."""
+    def log_volume(self, level: float, axes: int | None = None) -> float:
+        """Log of the volume of ``{V <= level}`` up to the unit ball's constant: ``n/2 log c - log|det W|``;
+        with ``axes = k``, of its section through ``x_eq`` in the first ``k`` coordinates (the error states
+        without the steering angle: ``k/2 log c - 1/2 log det P[:k, :k]``)."""
         n = self.W.shape[0]
-        return 0.5 * n * math.log(level) - float(np.linalg.slogdet(self.W)[1])
+        if axes is None or axes >= n:
+            return 0.5 * n * math.log(level) - float(np.linalg.slogdet(self.W)[1])
+        return 0.5 * axes * math.log(level) - 0.5 * float(np.linalg.slogdet(self.P[:axes, :axes])[1])
 
     def extents(self, level: float) -> np.ndarray:
         """Half-width of ``{V <= level}`` along each state axis (m, rad): ``sqrt(level / P_kk)``."""

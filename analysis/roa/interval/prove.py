@@ -127,8 +127,6 @@ def _bound_core(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray, forc
     X_lo, X_hi = pb.x_eq + dx_mid - dx_rad, pb.x_eq + dx_mid + dx_rad
     c_rad = _up(np.abs(Zc) @ fd.Wi_rad.T + np.abs(dx_mid) * _SLACK)
     Xc_lo, Xc_hi = pb.x_eq + dx_mid - c_rad, pb.x_eq + dx_mid + c_rad
-    n = pb.n
-    B = Zc.shape[0]
     with np.errstate(all="ignore"):
         box = evaluate(pb.tape, X_lo, X_hi, pb.params, grad=True, force=force, kinks=kinks)
         cen = evaluate(pb.tape, Xc_lo, Xc_hi, pb.params, grad=False, force=force)
@@ -145,7 +143,6 @@ def _bound_core(pb: Problem, fd: _FloatData, Zc: np.ndarray, H: np.ndarray, forc
         s_base = r_rad @ fd.absW.T + np.abs(s_mid) * _SLACK
         # mean-value form: W (J(X) - A) W^-1 [-h, h]
         D = np.maximum(np.abs(J_lo - pb.A), np.abs(J_hi - pb.A))  # |J(X) - A| (B, n, n)
-        u = H @ fd.absWi.T  # |W^-1| h: the half-widths of x - x_c
         E1 = fd.absW @ D @ fd.absWi  # |W| |J(X) - A| |W^-1| (B, n, n)
         s_rad1 = s_base + np.einsum("bik,bk->bi", E1, H)
         s_rad = _up(s_rad1)
@@ -307,39 +304,62 @@ class Contraction:
                 **({"q": self.q, "residual": self.residual} if self.rule.startswith("map") else {})}
 
 
-def _contraction_at(ctx: _ArbContext, rho: float) -> Contraction:
+def _jacobians_z(ctx: _ArbContext, rho: float, split: int) -> list:
+    """Enclosures of ``W J(x) W^-1`` over sub-boxes covering the ball ``|z|^2 <= rho`` (``split^n`` cubes
+    of the cube around it, those that meet the ball)."""
     pb, m = ctx.pb, ctx.m
     n = pb.n
     r = math.sqrt(rho)
-    Zm = arb_mat([[arb(0, r)] for _ in range(n)])
-    dX = m["Wi"] * Zm
-    X = [ctx.x_eq[i] + dX[i, 0] for i in range(n)]
-    out = arbbox.evaluate(pb.tape, X, ctx.params, grad=True)
-    J = arb_mat([[out[i][1][j] for j in range(n)] for i in range(n)])
-    Jz = m["W"] * J * m["Wi"]
+    hw = r / split
+    centres = [-r + (2 * k + 1) * hw for k in range(split)]
+    out = []
+    for c in itertools.product(centres, repeat=n):
+        if sum(max(abs(v) - hw, 0.0) ** 2 for v in c) > rho:
+            continue
+        Zm = arb_mat([[arb(v, hw)] for v in c])
+        dX = m["Wi"] * Zm
+        X = [ctx.x_eq[i] + dX[i, 0] for i in range(n)]
+        f = arbbox.evaluate(pb.tape, X, ctx.params, grad=True)
+        out.append(m["W"] * arb_mat([[f[i][1][j] for j in range(n)] for i in range(n)]) * m["Wi"])
+    return out
+
+
+def _contraction_at(ctx: _ArbContext, rho: float, split: int = 1) -> Contraction:
+    pb, m = ctx.pb, ctx.m
+    n = pb.n
+    r = math.sqrt(rho)
     if not pb.discrete:
-        S = [[-(Jz[i, j] + Jz[j, i]) for j in range(n)] for i in range(n)]
-        return Contraction(rho=rho, proved=_certainly_pd(S), rule="flow: sym(W J W^-1) < 0 on the ball")
-    V, _ = arb_point(ctx, pb.x_eq)  # V(x*) = 0; the residual below is what matters
+        ok = all(_certainly_pd([[-(Jz[i, j] + Jz[j, i]) for j in range(n)] for i in range(n)])
+                 for Jz in _jacobians_z(ctx, rho, split))
+        return Contraction(rho=rho, proved=ok, rule="flow: sym(W J W^-1) < 0 on the ball")
     f = arbbox.evaluate(pb.tape, ctx.x_eq, ctx.params, grad=False)
     e = m["W"] * arb_mat([[f[i][0] - ctx.x_eq[i]] for i in range(n)])
     eps = sum((e[i, 0] * e[i, 0] for i in range(n)), arb(0)).sqrt().upper()
-    qv = 1.0 - float(eps) / r * 1.0001 - 1e-15
+    qv = 1.0 - float(eps) / r * 1.0001 - 1e-15  # |W (F(x*) - x*)| + q sqrt(rho) <= sqrt(rho)
+    rule = "map: |W J W^-1| <= q, |W (F(x*) - x*)| + q sqrt(rho) <= sqrt(rho)"
     if qv <= 0:
-        return Contraction(rho=rho, proved=False, rule="map: |W J W^-1| <= q", q=qv, residual=float(eps))
-    G = Jz.transpose() * Jz
-    S = [[(arb(qv) * arb(qv) if i == j else arb(0)) - G[i, j] for j in range(n)] for i in range(n)]
-    return Contraction(rho=rho, proved=_certainly_pd(S), rule="map: |W J W^-1| <= q", q=qv, residual=float(eps))
+        return Contraction(rho=rho, proved=False, rule=rule, q=qv, residual=float(eps))
+    q2 = arb(qv) * arb(qv)
+    ok = True
+    for Jz in _jacobians_z(ctx, rho, split):
+        G = Jz.transpose() * Jz
+        if not _certainly_pd([[(q2 if i == j else arb(0)) - G[i, j] for j in range(n)] for i in range(n)]):
+            ok = False
+            break
+    return Contraction(rho=rho, proved=ok, rule=rule, q=qv, residual=float(eps))
 
 
-def contraction(ctx: _ArbContext, level: float, max_decades: int = 14) -> Contraction:
-    """The largest ``rho = level * 10^-k`` (k = 1, 2, ...) for which the contraction argument is proved."""
+def contraction(ctx: _ArbContext, level: float, max_halfdecades: int = 30) -> Contraction:
+    """The largest ``rho = level * 10^(-k/2)`` (k = 2, 3, ...) for which the contraction argument is proved,
+    on the whole ball's box or, failing that, on its ``2^n`` sub-boxes."""
     last = None
-    for k in range(1, max_decades + 1):
-        c = _contraction_at(ctx, level * 10.0 ** (-k))
-        if c.proved:
-            return c
-        last = c
+    for k in range(2, max_halfdecades + 1):
+        rho = level * 10.0 ** (-k / 2)
+        for split in (1, 2):
+            c = _contraction_at(ctx, rho, split)
+            if c.proved:
+                return c
+            last = c
     return last
 
 
@@ -375,6 +395,8 @@ class BoxSearch:
     boxes: int = 0
     wall_s: float = 0.0
     exhausted: bool = False
+    cap: float = math.inf  # the level bound from stuck boxes and witnesses (without the boxes left)
+    pending: tuple | None = None  # (zc, h) of the boxes left when the budget ran out, to resume
 
 
 def _inner2(Zc, H):
@@ -422,19 +444,26 @@ def _filter_chunk(args):
 
 def search(pb: Problem, q: Quadratic, target: float, rho: float, budget_s: float, min_rel: float = 1e-3,
            chunk: int = 4096, mats: dict | None = None, max_boxes: int = 4_000_000,
-           workers: int = 1) -> BoxSearch:
+           workers: int = 1, resume: BoxSearch | None = None) -> BoxSearch:
     """Float branch and bound for ``{rho <= V <= target}`` within ``budget_s`` seconds (module docstring).
 
     Boxes are processed nearest to ``x*`` first, so the proved level grows monotonically and, when the
-    budget runs out, is the smallest ``|z|^2`` of the boxes left.
+    budget runs out, is the smallest ``|z|^2`` of the boxes left; ``resume`` continues such a search
+    (its accepted boxes are extended in place).
     """
     t0 = time.perf_counter()
     n = pb.n
     fd = _float_data(pb, q, mats if mats is not None else _matrices(pb, q))
-    out = BoxSearch(target=target, rho=rho)
-    cap = target
     R = math.sqrt(target)
-    Zc, H = dyadic_cover(n, R, math.sqrt(rho / n))
+    if resume is None:
+        out = BoxSearch(target=target, rho=rho)
+        cap = target
+        Zc, H = dyadic_cover(n, R, math.sqrt(rho / n))
+    else:
+        out = resume
+        cap = resume.cap
+        Zc, H = resume.pending if resume.pending is not None else (np.zeros((0, n)), np.zeros((0, n)))
+        out.exhausted, out.pending = False, None
     ball_vol = math.pi ** (n / 2) / math.gamma(n / 2 + 1) * R ** n
     pool = mp.get_context("fork").Pool(workers, initializer=_filter_init, initargs=(pb, fd)) if workers > 1 else None
     take = chunk * max(workers, 1)
@@ -443,7 +472,7 @@ def search(pb: Problem, q: Quadratic, target: float, rho: float, budget_s: float
     finally:
         if pool is not None:
             pool.terminate()
-    out.wall_s = time.perf_counter() - t0
+    out.wall_s += time.perf_counter() - t0
     return out
 
 
@@ -457,9 +486,10 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
             break
         if time.perf_counter() - t0 > budget_s or out.boxes > max_boxes:
             out.exhausted = True
-            cap = min(cap, float(np.min(inner)))
+            out.cap, out.pending = cap, (Zc, H)
             out.left_fraction = float(np.sum(np.prod(2 * H, axis=1)) / ball_vol)
-            break
+            out.level = min(cap, float(np.min(inner)))
+            return
         # one dyadic shell at a time (|z|^2 within a factor 4 of the nearest box), at least a chunk and
         # at most ``take`` boxes: the proved level then grows steadily until the budget runs out
         near = int(np.sum(inner <= 4.0 * max(float(np.min(inner)), rho)))
@@ -502,7 +532,7 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
             off[rows, j] = h2[rows, j]
             Zc = np.concatenate([Zc, zc - off, zc + off])
             H = np.concatenate([H, h2, h2])
-    out.level = cap
+    out.level = out.cap = cap
 
 
 # --------------------------------------------------------------------------------------------- arb pass
@@ -539,9 +569,17 @@ def _reprove_chunk(args) -> list:
     return [_prove_box(ctx, zc[i], h[i], depth) for i in range(zc.shape[0])]
 
 
+def _reprove_remote(piece, pb: Problem, q: Quadratic) -> list:
+    """A Dask task: the arb proof of one chunk of boxes (the context is built in the worker)."""
+    if _WORKER.get("key") != (id(pb), id(q)):
+        _worker_init(pb, q)
+        _WORKER["key"] = (id(pb), id(q))
+    return _reprove_chunk(piece)
+
+
 def reprove(pb: Problem, q: Quadratic, zc: np.ndarray, h: np.ndarray, workers: int = 2, chunk: int = 256,
-            depth: int = 3, budget_s: float = math.inf) -> np.ndarray:
-    """arb proof of every box (rows of ``zc``, ``h``), in order, in worker processes.
+            depth: int = 3, budget_s: float = math.inf, client=None) -> np.ndarray:
+    """arb proof of every box (rows of ``zc``, ``h``), in order, in worker processes or on a Dask ``client``.
 
     Returns one value per box: 1 proved, 0 not proved (even after ``depth`` bisections), -1 not
     reached within ``budget_s`` seconds.
@@ -552,6 +590,24 @@ def reprove(pb: Problem, q: Quadratic, zc: np.ndarray, h: np.ndarray, workers: i
         return res
     starts = list(range(0, zc.shape[0], chunk))
     pieces = [(zc[a:a + chunk], h[a:a + chunk], depth) for a in starts]
+    if client is not None:
+        pb_f, q_f = client.scatter(pb, broadcast=True), client.scatter(q, broadcast=True)
+        futures = client.map(_reprove_remote, pieces, pb=pb_f, q=q_f, pure=False)
+        try:
+            for a, fut in zip(starts, futures):
+                left = budget_s - (time.perf_counter() - t0)
+                if left <= 0:
+                    break
+                try:
+                    part = fut.result(timeout=left)
+                except Exception as exc:  # noqa: BLE001 - a timeout (or a lost worker) ends the pass
+                    if "timeout" in type(exc).__name__.lower() or isinstance(exc, TimeoutError):
+                        break
+                    raise
+                res[a:a + len(part)] = part
+        finally:
+            client.cancel(futures)
+        return res
     if workers <= 1 or len(pieces) == 1:
         _worker_init(pb, q)
         for a, p in zip(starts, pieces):
