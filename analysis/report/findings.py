@@ -91,7 +91,7 @@ def _n3(ctx: Context) -> Finding | None:
     carried_ok = all(r.status == "completed" for r in c)
     verdict = "partly" if tuned_ok and not carried_ok else ("holds" if carried_ok else "does not hold")
     return Finding("The recursion extends stage by stage to N = 3 and completes every path (Section 4.4, Table 3).",
-                   verdict, f"with the N = 2 gains carried over (K_psi3 = K_psi2) the runs "
+                   verdict, "with the N = 2 gains carried over (K_psi3 = K_psi2) the runs "
                    + ", ".join(f"{r.path}: {r.status} at {r.completion_pct:.1f} %" for r in c)
                    + f"; with the tuned embedded gains every path is {'completed' if tuned_ok else 'NOT completed'} "
                    + f"and RMSE_y is {'at or below' if below else 'above'} Table 3 ("

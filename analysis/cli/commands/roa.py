@@ -116,6 +116,9 @@ def run(args) -> int:
         print(f"    boxes              {c['boxes_proved']} proved in arb, {c['boxes_left']} left "
               f"({c['left_fraction']:.3g} of the volume); wall {c['wall_s']['total']:.1f} s "
               f"(select {c['wall_s']['select']:.1f}, search {c['wall_s']['search']:.1f}, arb {c['wall_s']['arb']:.1f})")
+        print(f"    P (V = (x - x*)^T P (x - x*), order {', '.join(c['state_order'])}; exact W in --json):")
+        for row in c["P"]:
+            print("      [" + ", ".join(f"{v: .6e}" for v in row) + "]")
         if c["counterexample"] is not None:
             ce = c["counterexample"]
             print(f"    counterexample     V = {ce['V']:.4g}, {ce['decrease_is']} = {ce['decrease']:.3g} at "

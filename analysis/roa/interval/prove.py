@@ -249,12 +249,24 @@ def arb_decrease(ctx: _ArbContext, zc: np.ndarray, h: np.ndarray, force: dict | 
         for j in range(n):
             if j != i:
                 quad += abs(M[i, j]).upper() * outer_b * (abs(arb(float(zc[j]))) + arb(float(h[j])))
+    # sup of each product over the product of the two intervals, at their endpoints (ball products
+    # overestimate badly when both factors have radii comparable to their midpoints)
     if pb.discrete:
         y = m["At"] * Zm
-        t = sum((2 * y[i, 0] * s[i, 0] + s[i, 0] * s[i, 0] for i in range(n)), arb(0))
+        t = sum((2 * _sup_product(y[i, 0], s[i, 0]) + _sup_product(s[i, 0], s[i, 0]) for i in range(n)), arb(0))
     else:
-        t = sum((2 * Zm[i, 0] * s[i, 0] for i in range(n)), arb(0))
+        t = sum((2 * _sup_product(Zm[i, 0], s[i, 0]) for i in range(n)), arb(0))
     return quad + t
+
+
+def _sup_product(a: arb, b: arb) -> arb:
+    """An exact upper bound (a point ball) of ``x y`` over ``x in a``, ``y in b``: the largest of the four
+    endpoint products, each rounded up (the bilinear product attains its maximum at a corner)."""
+    al, ah, bl, bh = a.lower(), a.upper(), b.lower(), b.upper()
+    out = (al * bl).upper()
+    for p in ((al * bh).upper(), (ah * bl).upper(), (ah * bh).upper()):
+        out = out.max(p)
+    return out
 
 
 def arb_point(ctx: _ArbContext, x: np.ndarray) -> tuple[arb, arb]:
