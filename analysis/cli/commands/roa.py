@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import math
+
 from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
 from analysis.config.methods import ProofSettings, ROASettings
 
@@ -54,6 +56,16 @@ def run(args) -> int:
     cfg = load_cfg(args)
     prepare_figure_dir(args.figures)  # created on every command that has --figures
     kappa = DEFAULT_KAPPA if args.kappa is None else args.kappa
+    if args.method == "interval":  # bad proof settings fail before any work (one line, exit 2)
+        from analysis.errors import ConfigError
+
+        settings = ProofSettings(budget_s=args.budget, workers=args.workers, lyapunov=args.lyapunov)
+        if args.level is not None and not (math.isfinite(args.level) and args.level > 0):
+            raise ConfigError(f"--level {args.level!r}: must be a positive finite number")
+    elif any(v is not None for v in (args.level, args.dask)):
+        from analysis.errors import ConfigError
+
+        raise ConfigError("--level and --dask apply to --method interval only")
     # a value out of range raises the one-line ConfigError of ROASettings (exit 2)
     res = estimate_roa(cfg, args.equilibrium, kappa=kappa, grid=args.grid, samples=args.samples, seed=args.seed,
                        progress=not args.no_progress)
@@ -62,7 +74,6 @@ def run(args) -> int:
     if args.method == "interval":
         from analysis.roa.interval.certify import certify
 
-        settings = ProofSettings(budget_s=args.budget, workers=args.workers, lyapunov=args.lyapunov)
         kap = 0.0 if args.equilibrium == "straight" else kappa
         wit = [res.lyap.witness] if args.model == "ct" else None
         if args.dask is None:

@@ -346,7 +346,8 @@ def _contraction_at(ctx: _ArbContext, rho: float, split: int = 1) -> Contraction
         return Contraction(rho=rho, proved=ok, rule="flow: sym(W J W^-1) < 0 on the ball")
     f = arbbox.evaluate(pb.tape, ctx.x_eq, ctx.params, grad=False)
     e = m["W"] * arb_mat([[f[i][0] - ctx.x_eq[i]] for i in range(n)])
-    eps = sum((e[i, 0] * e[i, 0] for i in range(n)), arb(0)).sqrt().upper()
+    # upper bound of |W (F(x*) - x*)| from |e_i|'s upper ends (e_i * e_i of a ball around 0 dips below 0)
+    eps = sum((abs(e[i, 0]).upper() * abs(e[i, 0]).upper() for i in range(n)), arb(0)).sqrt().upper()
     qv = 1.0 - float(eps) / r * 1.0001 - 1e-15  # |W (F(x*) - x*)| + q sqrt(rho) <= sqrt(rho)
     rule = "map: |W J W^-1| <= q, |W (F(x*) - x*)| + q sqrt(rho) <= sqrt(rho)"
     if qv <= 0:
