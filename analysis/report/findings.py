@@ -209,6 +209,10 @@ def _roa(ctx: Context) -> Finding | None:
     proved = {k: c for k, c in proofs.items() if c.grade == "proved-interval"}
     text = "; ".join(parts) + f". The basin is millimetre-sized; {fails} sampled starts inside the Lyapunov " \
         "estimates failed (the estimate, optimised and sampled but not proved, is consistent with simulation)."
+    refuted = {k: v for k, v in (ctx.results.get("roa_estimate_checks") or {}).items() if v["verdict"] == "refuted"}
+    if refuted:
+        text += " The optimised estimate is refuted for " + "; ".join(
+            f"N = {n} {eq} (a point with V' >= 0 inside it, checked in arb)" for (n, eq) in sorted(refuted)) + "."
     if proved:
         text += " Proved (interval arithmetic, model ct): " + "; ".join(
             f"N = {n} {eq}: V <= {c.level:.3g} with e_y up to {c.extents()['e_y_m'] * 1e3:.2g} mm"

@@ -542,6 +542,24 @@ def _roa(ctx: Context) -> Section:
 REPORT_PROOF_BUDGET_S = 20.0
 
 
+def _estimate_verdict(ctx: Context, n: int, eq: str, r) -> dict:
+    """The interval verdict on the optimised estimate's own level and V (Q = I), within a short budget."""
+    from analysis.config.methods import ProofSettings
+    from analysis.roa.interval.certify import certify_problem, state_limits
+    from analysis.roa.interval.lyapunov import quadratic
+    from analysis.roa.interval.problem import build_problem
+
+    ly = r.lyap
+    pb = build_problem(ctx.cfgs[n], "ct", ly.kappa)
+    if ly.level <= 0:
+        return {"verdict": "empty", "witness_V": None}
+    q = quadratic(ly.P, "estimate's P (Q = I)", pb.A)
+    cert = certify_problem(pb, n, level=ly.level, quadratic=q, witnesses=[ly.witness], limits=state_limits(ctx.cfgs[n], pb),
+                           settings=ProofSettings(budget_s=REPORT_PROOF_BUDGET_S / 2, search_fraction=0.9))
+    return {"verdict": cert.verdict, "witness_V": cert.witness_V if cert.witness is not None else None,
+            "proved_level": cert.level}
+
+
 def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
     """Proved regions (:mod:`analysis.roa.interval`, model ct) for the N = 2 cases, over the simulated basin."""
     from analysis.config.methods import ProofSettings
@@ -549,7 +567,7 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
     from analysis.roa.interval.certify import certify
     from analysis.roa.plot import plot_certified
 
-    rows, certs = [], {}
+    rows, certs, checks = [], {}, {}
     for (n, eq), r in sorted(res.items()):
         if n != 2:
             continue
@@ -557,9 +575,12 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
         cert = certify(ctx.cfgs[n], "ct", 0.0 if eq == "straight" else DEFAULT_KAPPA,
                        settings=ProofSettings(budget_s=REPORT_PROOF_BUDGET_S), witnesses=[r.lyap.witness])
         certs[(n, eq)] = cert
+        checks[(n, eq)] = est = _estimate_verdict(ctx, n, eq, r)
         c, sim = cert.to_dict(), r.to_dict()["simulated_axis_extent"]
         e = c["extents"]
-        rows.append([n, eq, c["lyapunov"], c["grade"], fmt(c["level"], 3),
+        rows.append([n, eq, f"{fmt(r.lyap.level, 3)}: {est['verdict']}" + (
+                         f" (V' >= 0 at V = {est['witness_V'] / r.lyap.level:.3g} c)" if est["verdict"] == "refuted" else ""),
+                     c["lyapunov"], c["grade"], fmt(c["level"], 3),
                      "none" if c["bracket"][1] is None else fmt(c["bracket"][1], 3),
                      f"{e['e_y_m'] * 1e3:.3g} / {sim['e_y_m'] * 1e3:.3g}",
                      f"{e['e_theta_rad'] * 1e3:.3g} / {sim['e_theta_rad'] * 1e3:.3g}",
@@ -574,6 +595,7 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
     if not rows:
         return
     ctx.results["roa_proofs"] = certs
+    ctx.results["roa_estimate_checks"] = checks
     sec.text("Proved regions of attraction (grade proved-interval): V is proved to decrease on {rho <= V <= c} by "
              "branch and bound with outward-rounded interval arithmetic on the loop as derived (every trigonometric "
              "function and saturation kept), each accepted box proved again in arb ball arithmetic, and a "
@@ -582,7 +604,8 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
              "smallest V of a point whose decrease is proved non-negative: no larger level can be proved with this V. "
              "`bsrvh roa --method interval --model ct-actuator|euler` proves the models with the steering state "
              "and the simulator's Euler map.")
-    sec.table(["N", "equilibrium", "V", "grade", "proved level c", "bracket upper end", "e_y [mm] proved / sim",
+    sec.table(["N", "equilibrium", "optimised estimate c (Q = I): interval verdict", "V", "grade", "proved level c",
+               "bracket upper end", "e_y [mm] proved / sim",
                "e_theta [mrad] proved / sim", "psi_1..psi_N [mrad] proved / sim", "wall [s]"], rows)
 
 
