@@ -43,6 +43,37 @@ def ball(lo: float, hi: float) -> arb:
     return arb(lo).union(arb(hi))
 
 
+_HALF_PI = arb.pi() / 2
+
+
+def _ends(fun, x: arb, increasing: bool) -> arb:
+    """A monotone ``fun`` over the ball ``x`` from its two endpoints (tighter than arb's mid-radius
+    enclosure ``fun(m) +- r max|fun'|`` when the radius is not small against the curvature scale)."""
+    if x.rad() == 0:
+        return fun(x)
+    a, b = fun(x.lower()), fun(x.upper())
+    lo, hi = (a, b) if increasing else (b, a)
+    return lo.lower().union(hi.upper())
+
+
+def _sin(x: arb) -> arb:
+    if abs(x) < _HALF_PI:  # increasing on (-pi/2, pi/2)
+        return _ends(arb.sin, x, True).intersection(x.sin())
+    return x.sin()
+
+
+def _cos(x: arb) -> arb:
+    c = x.cos()
+    if x > 0 and x < arb.pi():
+        return _ends(arb.cos, x, False).intersection(c)
+    if x < 0 and x > -arb.pi():
+        return _ends(arb.cos, x, True).intersection(c)
+    if abs(x) < _HALF_PI:  # across 0: the maximum 1 is inside
+        e = _ends(arb.cos, x, True).union(_ends(arb.cos, x, False))
+        return e.union(arb(1)).intersection(c)
+    return c
+
+
 def _scale(s, g):
     return None if g is None else [s * gi for gi in g]
 
@@ -130,23 +161,23 @@ def evaluate(tape: Tape, state: list, params: list, grad: bool = True, force: di
                     g = _scale(1 / (2 * s) if q > 0 else -1 / (2 * s * x), G[a[0]])
         elif op == "sin":
             x = V[a[0]]
-            V[k] = x.sin()
-            g = _scale(x.cos(), G[a[0]]) if grad else None
+            V[k] = _sin(x)
+            g = _scale(_cos(x), G[a[0]]) if grad else None
         elif op == "cos":
             x = V[a[0]]
-            V[k] = x.cos()
-            g = _scale(-x.sin(), G[a[0]]) if grad else None
+            V[k] = _cos(x)
+            g = _scale(-_sin(x), G[a[0]]) if grad else None
         elif op == "tan":
             x = V[a[0]]
             V[k] = x.tan()
             g = _scale(1 + V[k] * V[k], G[a[0]]) if grad else None
         elif op == "atan":
             x = V[a[0]]
-            V[k] = x.atan()
+            V[k] = _ends(arb.atan, x, True).intersection(x.atan())
             g = _scale(1 / (1 + abs(x) * abs(x)), G[a[0]]) if grad else None
         elif op == "asin":
             x = V[a[0]]
-            V[k] = x.asin()
+            V[k] = x.asin() if not (x.is_finite() and abs(x) < 1) else _ends(arb.asin, x, True).intersection(x.asin())
             g = _scale(1 / (1 - abs(x) * abs(x)).sqrt(), G[a[0]]) if grad else None
         elif op == "abs":
             x = V[a[0]]
