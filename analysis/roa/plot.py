@@ -34,14 +34,10 @@ def plot_slice(res, sl: dict, out_png: str | None = None):
     ax.imshow(cls - 1, origin="lower", cmap=cmap, vmin=0, vmax=2, aspect="auto", interpolation="nearest",
               extent=(a[0] - da / 2, a[-1] + da / 2, b[0] - db / 2, b[-1] + db / 2))
     # ellipse sections
-    t = np.linspace(0, 2 * np.pi, 400)
-    Ps = ly.P[np.ix_([i, j], [i, j])]
-    Lc = np.linalg.cholesky(Ps)
-    circle = np.vstack([np.cos(t), np.sin(t)])
     for level, style, lab in ((ly.level, "k-", "Lyapunov estimate V <= c\n(optimised, sampled; not proved)"),
                               (ly.level_free, "k--", "saturation-free level")):
-        e = np.linalg.solve(Lc.T, circle * np.sqrt(level))
-        ax.plot(ly.x_eq[i] + e[0], ly.x_eq[j] + e[1], style, lw=1.4, label=lab)
+        e = _section(ly.P, ly.x_eq, i, j, level)
+        ax.plot(e[0], e[1], style, lw=1.4, label=lab)
     ax.plot(ly.x_eq[i], ly.x_eq[j], "k+", ms=8)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in cmap.colors]
     h, l = ax.get_legend_handles_labels()
