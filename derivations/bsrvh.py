@@ -5,8 +5,8 @@ velocities ``v_{i-1}`` and the *actual* heading rates ``theta_i'`` used by Eq. (
 ones, not re-typed. ``sat`` is ``Min(Max(z, a), b)`` (Eq. 27) and ``wrap`` is ``atan2(sin, cos)``
 (Eq. 1).
 
-Symbols (units): path point ``xr, yr`` (m) and tangent ``thr`` (rad, in the travel direction of the
-last trailer); gains ``K_ct`` (1/s), ``K_soft`` (m/s), ``K_head`` (1/s), ``K_psi1..N`` (1/s); limits
+Symbols (units): path point ``xr, yr`` (m), tangent ``thr`` (rad, in the travel direction of the
+last trailer) and, for the ``bsrvh-ff`` variant, curvature ``kr`` (1/m, positive to the left); gains ``K_ct`` (1/s), ``K_soft`` (m/s), ``K_head`` (1/s), ``K_psi1..N`` (1/s); limits
 ``psi_max1..N`` and ``delta_max`` (rad), ``delta_rate_max`` (rad/s), time step ``dt`` (s).
 
 Examples
@@ -110,6 +110,8 @@ class BSRVHLaw:
     e_psi: tuple
     d_sat: tuple
     delta_cmd: sp.Expr
+    feedforward: bool = False
+    kr: sp.Symbol | None = None
 
     @property
     def gains(self) -> tuple:
@@ -120,12 +122,13 @@ class BSRVHLaw:
     def inputs(self) -> tuple:
         """Arguments of the compiled law, in order: state, path point, v0, lengths, gains, limits."""
         k = self.kin
-        return (*k.state, self.xr, self.yr, self.thr, k.v0, *k.L, *self.gains, *self.psi_max[1:], self.delta_max)
+        ref = (self.xr, self.yr, self.thr, *((self.kr,) if self.feedforward else ()))
+        return (*k.state, *ref, k.v0, *k.L, *self.gains, *self.psi_max[1:], self.delta_max)
 
 
 @lru_cache(maxsize=None)
-def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
-    """Build Eqs. (13)-(18) for ``N`` trailers.
+def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHLaw:
+    """Build Eqs. (13)-(18) for ``N`` trailers, or the ``bsrvh-ff`` variant with curvature feed-forward.
 
     Parameters
     ----------
@@ -134,6 +137,13 @@ def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
     reverse : bool
         Travel direction. In reverse the travel heading of the last trailer is
         ``beta_N = wrap(theta_N + pi)`` (Eq. 14); forward it is ``theta_N``.
+    feedforward : bool
+        ``False``: the paper's Eq. (16), ``theta_N,d' = K_head e_h``. ``True`` (``bsrvh-ff``):
+        ``theta_N,d' = kr u_N + K_head e_h`` with the last axle's travel speed ``u_N = sigma_v v_N``
+        (``sigma_v = -1`` in reverse, ``v_N < 0``), i.e. the heading rate of a body that runs along the
+        reference of curvature ``kr`` at its own speed. The rest of the recursion is Eqs. (17)-(18)
+        unchanged; on an arc it then returns the steady hitch angles and steering with ``e_y = e_h = 0``
+        (:func:`derivations.equilibria.steady_turn`, ``feedforward=True``).
 
     Returns
     -------
@@ -146,6 +156,9 @@ def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
     True
     >>> law.delta_cmd.has(sp.Min, sp.Max, sp.atan2)
     True
+    >>> ff = bsrvh_law(1, feedforward=True)
+    >>> ff.theta_dot_d[1] - ff.K_head * ff.e_h
+    kr*(-v0*sin(theta0)*sin(theta1) - v0*cos(theta0)*cos(theta1))
     """
     kin = derive_chain(N)
     xr, yr, thr = sp.symbols("xr yr thr", real=True)
@@ -164,7 +177,8 @@ def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
     # Eq. (15)-(16): corrected heading error and desired heading rate of body N.
     e_h = wrap(e_theta - sp.atan(K_ct * e_y / (K_soft + sp.Abs(v0))))
     thd = [None] * (N + 1)
-    thd[N] = K_head * e_h
+    kr = sp.Symbol("kr", real=True) if feedforward else None
+    thd[N] = K_head * e_h + ((-1 if reverse else 1) * kin.velocities[N] * kr if feedforward else 0)
     z = [None] * (N + 1)
     z_bar = [None] * (N + 1)
     psi_d = [None] * (N + 1)
@@ -203,6 +217,8 @@ def bsrvh_law(N: int, reverse: bool = True) -> BSRVHLaw:
         e_psi=tuple(e_psi),
         d_sat=tuple(d_sat),
         delta_cmd=delta_cmd,
+        feedforward=bool(feedforward),
+        kr=kr,
     )
 
 

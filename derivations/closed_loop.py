@@ -24,6 +24,10 @@ Views (:class:`SymbolicClosedLoop`):
   ``(xr, yr, thr)``;
 - **the Euler map** :meth:`SymbolicClosedLoop.euler_map` in the order the simulator runs it.
 
+Law (``feedforward``): the paper's BS-RVH, or ``bsrvh-ff`` whose Eq. (16) adds the heading rate
+``kappa u_N`` of the reference arc (:func:`derivations.bsrvh.bsrvh_law`), so that arcs are equilibria
+with ``e_y = 0``.
+
 Steering actuator (``actuator``):
 
 - ``"ideal"``: ``delta = delta_cmd`` (Eq. 18, angle limit included); the steering angle is not a state.
@@ -129,6 +133,11 @@ class SymbolicClosedLoop:
     absolute_rhs: sp.Matrix
 
     @property
+    def feedforward(self) -> bool:
+        """Whether the law is ``bsrvh-ff`` (curvature feed-forward in Eq. 16)."""
+        return self.law.feedforward
+
+    @property
     def steering_state(self) -> bool:
         """Whether the steering angle is the last state."""
         return self.actuator != "ideal"
@@ -158,8 +167,8 @@ class SymbolicClosedLoop:
 
 
 @lru_cache(maxsize=None)
-def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal") -> SymbolicClosedLoop:
-    """Build the closed loop of ``N`` trailers under BS-RVH (module docstring).
+def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False) -> SymbolicClosedLoop:
+    """Build the closed loop of ``N`` trailers under BS-RVH or ``bsrvh-ff`` (module docstring).
 
     Parameters
     ----------
@@ -169,6 +178,9 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal") -> Symbol
         Travel direction (Eq. 14).
     actuator : str
         ``"ideal"`` or ``"lag"`` (:data:`ACTUATORS`).
+    feedforward : bool
+        The law's curvature feed-forward (:func:`derivations.bsrvh.bsrvh_law`); its reference curvature
+        ``kr`` is the path's, ``kappa``.
 
     Raises
     ------
@@ -177,7 +189,7 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal") -> Symbol
     """
     if actuator not in ACTUATORS:
         raise ValueError(f"actuator = {actuator!r}: choose one of {', '.join(ACTUATORS)}")
-    law = bsrvh_law(N, reverse)
+    law = bsrvh_law(N, reverse, feedforward)
     kin = law.kin
     e_y, e_th = sp.symbols("e_y e_theta", real=True)
     kappa = sp.Symbol("kappa", real=True)
@@ -189,7 +201,7 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal") -> Symbol
     reach = sum((kin.L[i] * sp.Matrix([sp.cos(th[i]), sp.sin(th[i])]) for i in range(1, N + 1)), sp.zeros(2, 1))
     p0 = sp.Matrix([0, e_y]) + reach
     to_err = {kin.x0: p0[0], kin.y0: p0[1], **{kin.theta[i]: th[i] for i in range(N + 1)},
-              law.xr: 0, law.yr: 0, law.thr: 0}
+              law.xr: 0, law.yr: 0, law.thr: 0, **({law.kr: kappa} if feedforward else {})}
 
     u0 = kin.L[0] * law.theta_dot_d[0] / kin.v0
     free: dict = {}  # z_bar[i] -> z[i] with every inner stage's z_bar already replaced (rear to front)

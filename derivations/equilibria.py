@@ -15,6 +15,10 @@ every hitch stage settles (``e_psi_i = 0``) and then ``theta_N' = theta_{N,d}' =
 The law has no curvature feed-forward, so the heading rate can only be commanded by a standing
 error: ``e_y*`` is nonzero and points *outward* (``sigma e_y* < 0``).
 
+With the curvature feed-forward of ``bsrvh-ff`` (``theta_N,d' = kappa u_N + K_head e_h``) the
+heading rate is commanded by the reference itself: ``omega = kappa u_N`` on the path, so
+``e_h* = 0`` and ``e_y* = 0``, and the path radius is ``R_N`` exactly (``feedforward=True``).
+
 The path radius is then ``R = 1/|kappa| = R_N + sigma e_y*(R_N)``; this is strictly increasing in
 ``R_N`` (see :attr:`SteadyTurn.dpath_dRN`), so for every curvature there is exactly one steady turn,
 but it is the root of a transcendental equation (``tan`` of ``1/sqrt``) and is solved numerically
@@ -91,7 +95,7 @@ class SteadyTurn:
 
 
 @lru_cache(maxsize=None)
-def steady_turn(N: int, sigma: int, reverse: bool = True) -> SteadyTurn:
+def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = False) -> SteadyTurn:
     """Closed-form steady turn of the ``N``-trailer chain in direction ``sigma`` (+1 or -1).
 
     Parameters
@@ -102,16 +106,20 @@ def steady_turn(N: int, sigma: int, reverse: bool = True) -> SteadyTurn:
         ``sign(kappa)``: +1 for a left-turning path (in the travel direction), -1 for right.
     reverse : bool
         Travel direction; in reverse ``v0 < 0``.
+    feedforward : bool
+        The ``bsrvh-ff`` law: ``e_h* = e_y* = 0`` and ``path_radius = R_N``. The turn geometry is the same.
 
     Examples
     --------
     >>> st = steady_turn(1, -1)
     >>> st.e_h
     -Abs(v0)/(K_head*sqrt(L1**2 + R_N**2))
+    >>> steady_turn(1, -1, feedforward=True).path_radius
+    R_N
     """
     if sigma not in (1, -1):
         raise ValueError(f"sigma = {sigma!r}: must be +1 or -1")
-    law = bsrvh_law(N, reverse)  # its symbols are those of error_dynamics(N) and closed_loop(N)
+    law = bsrvh_law(N, reverse, feedforward)  # its symbols are those of error_dynamics(N) and closed_loop(N)
     L = law.kin.L
     v0 = law.kin.v0
     R_N = sp.Symbol("R_N", positive=True)
@@ -126,11 +134,15 @@ def steady_turn(N: int, sigma: int, reverse: bool = True) -> SteadyTurn:
     speed = sp.Abs(v0)
     omega = sigma * speed / R[0]
     u_N = speed * R_N / R[0]
-    e_h = omega / law.K_head
-    e_y = -(law.K_soft + speed) / law.K_ct * sp.tan(e_h)
+    if feedforward:  # omega = kappa u_N with kappa = sigma / R_N: nothing is left for K_head e_h
+        e_h = e_y = sp.Integer(0)
+        dpath = sp.Integer(1)
+    else:
+        e_h = omega / law.K_head
+        e_y = -(law.K_soft + speed) / law.K_ct * sp.tan(e_h)
+        a = (law.K_soft + speed) / law.K_ct
+        dpath = 1 + a * (1 + sp.tan(e_h) ** 2) * speed / law.K_head * R_N / R[0] ** 3
     path_radius = R_N + sigma * e_y
-    a = (law.K_soft + speed) / law.K_ct
-    dpath = 1 + a * (1 + sp.tan(e_h) ** 2) * speed / law.K_head * R_N / R[0] ** 3
     if sp.simplify(sp.diff(path_radius, R_N) - dpath) != 0:
         raise RuntimeError("dpath_dRN does not match the derivative of the path radius")
     return SteadyTurn(N=N, sigma=sigma, R_N=R_N, R=tuple(R), psi=psi, delta=delta, omega=omega, u_N=u_N,

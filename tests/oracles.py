@@ -36,7 +36,7 @@ def _rates(q: np.ndarray, delta: float | None, cfg: Config) -> tuple[np.ndarray,
     chain_geometry(state, L, v0, pos, vel, trig)
     if delta is None:
         # reference point: the projection of the last axle on the line y = 0, tangent heading 0
-        delta = bsrvh_law(pack_bsrvh(cfg), state, pos, vel, pos[n, 0], 0.0, 0.0, v0, L, bool(cfg.run.reverse), spm,
+        delta = bsrvh_law(pack_bsrvh(cfg), state, pos, vel, pos[n, 0], 0.0, 0.0, 0.0, v0, L, bool(cfg.run.reverse), spm,
                           tdm, np.zeros(3), np.zeros((5, n + 1)))
     out = np.empty(n + 1)
     heading_rates(L, v0, float(delta), vel, trig, out)

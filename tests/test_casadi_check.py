@@ -35,7 +35,7 @@ def test_ad_jacobian_equals_sympy_jacobian(model, kappa):
     assert np.max(np.abs(model.jacobian(x, kappa) - J)) < 1e-10
     # also away from the equilibrium, still saturation-free (ratios < 1)
     x2 = x + np.array([1e-4, -1e-4, 1e-3, 2e-3])
-    assert np.all(np.abs(model.ratios(x2)) < 1)
+    assert np.all(np.abs(model.ratios(x2, kappa)) < 1)
     J2 = sympy_jacobian(cfg.N)(*x2, kappa, *model.p)
     assert np.max(np.abs(model.jacobian(x2, kappa) - J2)) < 1e-10
 
@@ -105,7 +105,7 @@ def test_free_and_saturated_loops_agree_where_no_ratio_exceeds_one(model):
     """Inside the saturation-free set (every |ratio| <= 1) F_free and F are the same function."""
     rng = np.random.default_rng(3)
     X = rng.normal(0.0, 0.002, (4000, model.N + 2))
-    inside = np.all(np.abs(model.ratios(X)) <= 1.0, axis=1)
+    inside = np.all(np.abs(model.ratios(X, 0.0)) <= 1.0, axis=1)
     assert inside.sum() > 100
     free = np.array([np.array(model.F_free(x, 0.0)).ravel() for x in X[inside]])
     assert np.max(np.abs(free - model.f(X[inside], 0.0))) < 1e-12

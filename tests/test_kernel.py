@@ -21,6 +21,28 @@ def test_law_agrees_with_derivation(N):
     assert rep.max_abs_diff < TOL, rep.per_quantity
 
 
+@pytest.mark.parametrize("N", [1, 2, 3])
+def test_feedforward_law_agrees_with_derivation(N):
+    """bsrvh-ff: the numba law with its kappa_ref u_N term against derivations.bsrvh.bsrvh_law(feedforward=True)."""
+    rep = law_agreement(N, n_states=400, seed=4321 + N, feedforward=True)
+    assert rep.max_abs_diff < TOL, rep.per_quantity
+
+
+def test_feedforward_agreement_can_fail():
+    """The paper's law does not pass for the feed-forward derivation: the check sees the kappa_ref term."""
+    rep = law_agreement(2, n_states=100, seed=3, feedforward=True,
+                        kernel_law=lambda g, *a: _paper_only(g, *a))
+    assert rep.per_quantity["theta_dot_d2"] > 1e-3
+
+
+def _paper_only(g, st, pos, vel, xr, yr, thr, kr, *rest):
+    from analysis.model.controllers.bsrvh import bsrvh_law
+
+    g = g.copy()
+    g[-1] = 0.0
+    return bsrvh_law(g, st, pos, vel, xr, yr, thr, kr, *rest)
+
+
 @pytest.mark.parametrize("N", [1, 2, 3, 4])
 def test_euler_step_agrees_with_derivation(N):
     rep = step_agreement(N, n_states=1000, seed=99 + N)
@@ -44,7 +66,7 @@ def test_random_inputs_exercise_saturation():
 
 
 @njit(cache=False)
-def _wrong_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max, tan_delta_max, errs, stage):
+def _wrong_law(cparams, state, pos, vel, xr, yr, thr, kr, v0, L, reverse, sin_psi_max, tan_delta_max, errs, stage):
     """Eq. (17) with the *desired* heading rate theta_{i,d}' instead of the actual one: a known pitfall."""
     n = L.shape[0] - 1
     dx = pos[n, 0] - xr

@@ -150,7 +150,7 @@ def trajectory_bounds(res, window_s: float = DEFAULT_WINDOW_S) -> BoundsReport:
     wbk = np.full((n, N + 1), np.nan)
     psi = res.psi
     for i in range(1, N + 1):
-        K = float(setup.cparams[2 + i]) if setup.controller == "bsrvh" else float("nan")
+        K = float(setup.cparams[2 + i]) if setup.code == 0 else float("nan")  # the BS-RVH family
         e = res.e_psi[:, i]
         psi_d_dot = wrap_angles(np.diff(res.psi_d[:, i])) / dt  # forward difference, k = 0..n-2
         if i == 1:

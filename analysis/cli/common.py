@@ -7,23 +7,50 @@ import json
 import sys
 from typing import Any
 
-__all__ = ["add_config_args", "emit_json", "load_cfg", "prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
+__all__ = ["LAWS", "add_config_args", "apply_law", "emit_json", "load_cfg", "prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
 
 # the output-safety helpers live with the library (the report uses them too); the commands import them from here
 from analysis.outputs import prepare_figure_dir, prepare_figure_file, write_text_atomic  # noqa: E402,F401
 
 
-def add_config_args(p: argparse.ArgumentParser, trailers: bool = True) -> None:
-    """The common ``--config FILE.toml`` and ``--trailers N`` options."""
+#: The laws every analysis of the one closed-loop model covers (``--controller`` of the analysis commands).
+LAWS = ("bsrvh", "bsrvh-ff")
+
+
+def add_config_args(p: argparse.ArgumentParser, trailers: bool = True, law: bool = False) -> None:
+    """The common ``--config FILE.toml`` and ``--trailers N`` options, and ``--controller bsrvh|bsrvh-ff``.
+
+    ``law=True`` adds ``--controller`` for the commands that analyse the closed-loop model: ``bsrvh`` is the
+    paper's law, ``bsrvh-ff`` the curvature feed-forward variant; without the option the configuration's
+    ``bsrvh.feedforward`` decides.
+    """
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding the embedded default")
     if trailers:
         p.add_argument("--trailers", type=int, metavar="N", help="number of trailers (embedded defaults: 2, 3)")
+    if law:
+        p.add_argument("--controller", choices=LAWS, default=None,
+                       help="law of the closed loop: bsrvh (the paper's) or bsrvh-ff (curvature feed-forward); "
+                            "default: the configuration's bsrvh.feedforward")
+
+
+def apply_law(cfg, controller: str | None):
+    """``cfg`` with ``bsrvh.feedforward`` set by a controller name (``None`` or a non-BS-RVH name: unchanged)."""
+    if controller is None:
+        return cfg
+    key = controller.lower()
+    if key in ("bsrvh", "bs-rvh"):
+        return cfg.with_overrides({"bsrvh": {"feedforward": False}}) if cfg.bsrvh.feedforward else cfg
+    if key in ("bsrvh-ff", "bs-rvh-ff", "bsrvhff"):
+        return cfg if cfg.bsrvh.feedforward else cfg.with_overrides({"bsrvh": {"feedforward": True}})
+    return cfg
 
 
 def load_cfg(args: argparse.Namespace):
+    """The configuration of ``--config`` and ``--trailers``, with the law of ``--controller`` when given."""
     from analysis.config.params import load_config
 
-    return load_config(args.config, getattr(args, "trailers", None))
+    cfg = load_config(args.config, getattr(args, "trailers", None))
+    return apply_law(cfg, getattr(args, "controller", None))
 
 
 def emit_json(obj: Any) -> None:

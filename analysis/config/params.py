@@ -86,6 +86,8 @@ class BSRVHGains:
     K_head: float = _p("1/s", "heading-error gain, Eq. (16)", 0.0, 1e3, lo_open=True)
     K_psi: tuple[float, ...] = _p("1/s", "hitch-error gains K_psi1..K_psiN, Eq. (17)", 0.0, 1e3,
                                   lo_open=True, per_body=0)
+    feedforward: bool = _p("-", "false: the paper's Eq. (16); true: the bsrvh-ff variant, theta_N,d' = kappa_ref u_N "
+                           "+ K_head e_h (curvature feed-forward; --controller bsrvh-ff sets it)", kind=bool)
 
 
 @dataclass(frozen=True)

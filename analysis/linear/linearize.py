@@ -171,7 +171,8 @@ class Linearization:
         return "delta_cmd" if "delta" in self.names else "delta"
 
     def to_dict(self) -> dict:
-        return dict(trailers=self.N, state=list(self.names), kappa_inv_m=self.kappa, dt_s=self.dt,
+        return dict(trailers=self.N, law=("bsrvh-ff" if self.cfg is not None and self.cfg.bsrvh.feedforward else "bsrvh"),
+                    state=list(self.names), kappa_inv_m=self.kappa, dt_s=self.dt,
                     eigenvalues_ct=[[float(z.real), float(z.imag)] for z in self.eigenvalues_ct],
                     eigenvalues_dt=[[float(z.real), float(z.imag)] for z in self.eigenvalues_dt],
                     spectral_radius_dt=float(np.max(np.abs(self.eigenvalues_dt))), hurwitz=self.hurwitz,
@@ -221,7 +222,7 @@ def linearize(model: ClosedLoop | Config, kappa: float = 0.0, gains: dict | None
     x = np.array(eq.x, dtype=float)
     A = model.jacobian(x, kappa, saturated=False)
     A_ol, B = model.plant_jacobians(x, eq.delta_rad, kappa)
-    K = model.feedback_row(x)
+    K = model.feedback_row(x, kappa)
     g = cfg.bsrvh
     Ar = np.asarray(_reduced_A()(eq.u_N_m_s, g.K_ct, g.K_soft, g.K_head, cfg.run.v0_m_s), dtype=float)
     c = g.K_ct / (g.K_soft + abs(cfg.run.v0_m_s))

@@ -46,13 +46,13 @@ class AgreementReport:
 
 
 @lru_cache(maxsize=None)
-def compiled_law(N: int) -> Callable:
+def compiled_law(N: int, feedforward: bool = False) -> Callable:
     """Lambdify every output of :func:`derivations.bsrvh.bsrvh_law` into one function of ``law.inputs``."""
     import sympy as sp
 
     from derivations.bsrvh import bsrvh_law
 
-    law = bsrvh_law(N)
+    law = bsrvh_law(N, True, feedforward)
     outs = [law.e_y, law.e_theta, law.e_h, law.delta_cmd]
     for i in range(N + 1):
         outs.append(law.theta_dot_d[i])
@@ -84,6 +84,7 @@ def random_law_inputs(N: int, n: int, seed: int) -> dict:
         gains=np.column_stack([rng.uniform(0.1, 3.0, n) for _ in range(3 + N)]),
         psi_max=rng.uniform(math.radians(20), math.radians(85), (n, N)),
         delta_max=rng.uniform(math.radians(10), math.radians(60), n),
+        kr=rng.uniform(-0.3, 0.3, n),  # reference curvature of the bsrvh-ff variant, 1/m (drawn last)
     )
 
 
@@ -91,8 +92,11 @@ def _angle_diff(a: float, b: float) -> float:
     return abs(math.atan2(math.sin(a - b), math.cos(a - b)))
 
 
-def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Callable | None = None) -> AgreementReport:
+def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Callable | None = None,
+                  feedforward: bool = False) -> AgreementReport:
     """Compare the numba law (``kernel_law``, default the real one) with the lambdified derivation.
+
+    ``feedforward`` compares the ``bsrvh-ff`` variant, with a random reference curvature per state.
 
     Angles (e_theta, e_h, e_psi) are compared modulo 2 pi; everything else directly.
     """
@@ -100,7 +104,7 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
     from analysis.model.kernel import chain_geometry
 
     law = numba_law if kernel_law is None else kernel_law
-    ref = compiled_law(N)
+    ref = compiled_law(N, feedforward)
     inp = random_law_inputs(N, n_states, seed)
     names = ["e_y", "e_theta", "e_h", "delta_cmd", *[f"theta_dot_d{i}" for i in range(N + 1)]]
     for i in range(1, N + 1):
@@ -115,10 +119,11 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
     for k in range(n_states):
         st, L, v0 = inp["state"][k], inp["L"][k], float(inp["v0"][k])
         g, pm, dm = inp["gains"][k], inp["psi_max"][k], float(inp["delta_max"][k])
-        sym = ref(*st, inp["xr"][k], inp["yr"][k], inp["thr"][k], v0, *L, *g, *pm, dm)
+        kr = float(inp["kr"][k]) if feedforward else 0.0
+        sym = ref(*st, inp["xr"][k], inp["yr"][k], inp["thr"][k], *((kr,) if feedforward else ()), v0, *L, *g, *pm, dm)
         chain_geometry(st, L, v0, pos, vel, trig)
-        cmd = law(g, st, pos, vel, float(inp["xr"][k]), float(inp["yr"][k]), float(inp["thr"][k]), v0, L, True,
-                  np.concatenate([[0.0], np.sin(pm)]), math.tan(dm), errs, stage)
+        cmd = law(np.append(g, float(feedforward)), st, pos, vel, float(inp["xr"][k]), float(inp["yr"][k]),
+                  float(inp["thr"][k]), kr, v0, L, True, np.concatenate([[0.0], np.sin(pm)]), math.tan(dm), errs, stage)
         num = [errs[0], errs[1], errs[2], cmd, *stage[0]]
         for i in range(1, N + 1):
             num += [stage[1, i], stage[2, i], stage[3, i], stage[4, i]]

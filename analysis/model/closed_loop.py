@@ -3,7 +3,7 @@
 :class:`ClosedLoop` is built from a :class:`~analysis.config.params.Config` (geometry, gains,
 limits, speed, actuator). Its symbolic source is :func:`derivations.closed_loop.closed_loop`; the
 compile step (pydy style, explicit) turns it into CasADi functions *once per* ``(N, reverse,
-actuator)``, with the numeric parameters as a function input (do-mpc style), so that a model for
+actuator, feedforward)``, with the numeric parameters as a function input (do-mpc style), so that a model for
 other gains costs a parameter vector, not a rebuild. It offers, in error coordinates
 ``x = (e_y, e_theta, psi_N, ..., psi_1[, delta])`` (m, rad; :attr:`ClosedLoop.names`):
 
@@ -62,9 +62,9 @@ class _Compiled:
     J: ca.Function  # (x, kappa, p) -> dF/dx
     J_free: ca.Function
     plant: ca.Function  # (x, u, kappa, p) -> (A_ol, B) of the saturation-free plant
-    K: ca.Function  # (x, p) -> d delta_cmd_free / dx (1 x n)
-    R: ca.Function  # (x, p) -> saturation ratios
-    D: ca.Function  # (x, p) -> delta_cmd (rad)
+    K: ca.Function  # (x, kappa, p) -> d delta_cmd_free / dx (1 x n)
+    R: ca.Function  # (x, kappa, p) -> saturation ratios
+    D: ca.Function  # (x, kappa, p) -> delta_cmd (rad)
     step: ca.Function  # (x, kappa, p, dt) -> Euler map
     ratios_sx: ca.SX
 
@@ -74,8 +74,8 @@ _DT = sp.Symbol("dt", positive=True)
 
 
 @lru_cache(maxsize=None)
-def _compile(N: int, reverse: bool, actuator: str) -> _Compiled:
-    sym = closed_loop(N, reverse, actuator)
+def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False) -> _Compiled:
+    sym = closed_loop(N, reverse, actuator, feedforward)
     n = len(sym.state)
     x = ca.SX.sym("x", n)
     kappa = ca.SX.sym("kappa")
@@ -99,9 +99,9 @@ def _compile(N: int, reverse: bool, actuator: str) -> _Compiled:
         J=ca.Function("jac_sat", args, [ca.jacobian(f_sat, x)]),
         J_free=ca.Function("jac_free", args, [ca.jacobian(f_free, x)]),
         plant=ca.Function("plant", [x, u, kappa, p], [ca.jacobian(f_open, x), ca.jacobian(f_open, u)]),
-        K=ca.Function("feedback_row", [x, p], [ca.jacobian(d_free, x)]),
-        R=ca.Function("sat_ratios", [x, p], [cas(sym.ratios)]), ratios_sx=cas(sym.ratios),
-        D=ca.Function("delta_cmd", [x, p], [cas(sym.delta_cmd)]),
+        K=ca.Function("feedback_row", [x, kappa, p], [ca.jacobian(d_free, x)]),
+        R=ca.Function("sat_ratios", [x, kappa, p], [cas(sym.ratios)]), ratios_sx=cas(sym.ratios),
+        D=ca.Function("delta_cmd", [x, kappa, p], [cas(sym.delta_cmd)]),
         step=ca.Function("euler_map", [x, kappa, p, dts], [step]),
     )
 
@@ -124,7 +124,8 @@ class ClosedLoop:
     Parameters
     ----------
     cfg : Config
-        Geometry, gains, limits, speed and actuator; ``cfg.run.reverse`` selects Eq. (14)'s travel heading.
+        Geometry, gains, limits, speed and actuator; ``cfg.run.reverse`` selects Eq. (14)'s travel heading and
+        ``cfg.bsrvh.feedforward`` the law (the paper's, or ``bsrvh-ff``).
     steering_state : bool, optional
         Make the steering angle a state. Default: only when ``cfg.actuator.steering_lag_s > 0``. With
         ``steering_lag_s = 0`` and ``steering_state=True`` the lag is ``tau = dt``, whose Euler map is
@@ -134,6 +135,8 @@ class ClosedLoop:
     ----------
     cfg : Config
     N : int
+    feedforward : bool
+        The ``bsrvh-ff`` law (curvature feed-forward).
     sym : derivations.closed_loop.SymbolicClosedLoop
         The symbolic source.
     x, kappa : casadi.SX
@@ -144,7 +147,7 @@ class ClosedLoop:
         ``(x, kappa) -> x'`` saturated and saturation-free, and the AD Jacobian of ``F``, with this
         configuration's parameters bound.
     R : casadi.Function
-        ``x -> saturation ratios`` with the parameters bound.
+        ``(x, kappa) -> saturation ratios`` with the parameters bound (``kappa`` enters only ``bsrvh-ff``).
     p : numpy.ndarray
         Parameter vector (``sym.param_names`` order) of this configuration.
     """
@@ -156,7 +159,8 @@ class ClosedLoop:
         self.N = cfg.N
         self.reverse = bool(cfg.run.reverse)
         self.actuator = "lag" if steering_state else "ideal"
-        self._c = _compile(self.N, self.reverse, self.actuator)
+        self.feedforward = bool(cfg.bsrvh.feedforward)
+        self._c = _compile(self.N, self.reverse, self.actuator, self.feedforward)
         self.sym = self._c.sym
         self.p = parameter_values(cfg, self.sym)
         self.x, self.kappa = self._c.x, self._c.kappa
@@ -166,7 +170,8 @@ class ClosedLoop:
         self.F = bind(self._c.F, "f_sat")
         self.F_free = bind(self._c.F_free, "f_free")
         self.J = bind(self._c.J, "jac_sat")
-        self.R = ca.Function("sat_ratios", [self.x], [ca.substitute(self._c.ratios_sx, self._c.p, ca.DM(self.p))])
+        self.R = ca.Function("sat_ratios", [self.x, self.kappa],
+                             [ca.substitute(self._c.ratios_sx, self._c.p, ca.DM(self.p))])
 
     # --- names -----------------------------------------------------------------------------------------
     @property
@@ -239,21 +244,21 @@ class ClosedLoop:
         A, B = self._c.plant(np.asarray(x, dtype=float), float(u), kappa, self.p)
         return np.array(A), np.array(B).reshape(-1, 1)
 
-    def feedback_row(self, x) -> np.ndarray:
-        """``K = d delta_cmd / dx`` of the saturation-free law (1 x n), rad per state unit."""
-        return np.atleast_2d(np.array(self._c.K(np.asarray(x, dtype=float), self.p)))
+    def feedback_row(self, x, kappa: float) -> np.ndarray:
+        """``K = d delta_cmd / dx`` of the saturation-free law at curvature ``kappa`` (1/m), (1 x n), rad per unit."""
+        return np.atleast_2d(np.array(self._c.K(np.asarray(x, dtype=float), float(kappa), self.p)))
 
-    def ratios(self, x) -> np.ndarray:
-        """Saturation ratios at one state (N+1,) or many (B, N+1)."""
+    def ratios(self, x, kappa: float) -> np.ndarray:
+        """Saturation ratios at one state (N+1,) or many (B, N+1), reference curvature ``kappa`` (1/m)."""
         a = np.asarray(x, dtype=float)
         if a.ndim == 1:
-            return np.array(self._c.R(a, self.p)).ravel()
-        return np.array(self._c.R.map(a.shape[0])(a.T, self.p)).T
+            return np.array(self._c.R(a, float(kappa), self.p)).ravel()
+        return np.array(self._c.R.map(a.shape[0])(a.T, float(kappa), self.p)).T
 
-    def delta_cmd(self, x) -> np.ndarray:
-        """Steering command (rad) at many states (B, n) -> (B,)."""
+    def delta_cmd(self, x, kappa: float) -> np.ndarray:
+        """Steering command (rad) at many states (B, n) -> (B,), reference curvature ``kappa`` (1/m)."""
         a = np.atleast_2d(np.asarray(x, dtype=float))
-        return np.array(self._c.D.map(a.shape[0])(a.T, self.p)).ravel()
+        return np.array(self._c.D.map(a.shape[0])(a.T, float(kappa), self.p)).ravel()
 
     # --- equilibria and linearisation -------------------------------------------------------------------
     def equilibrium(self, kappa: float = 0.0):
@@ -271,7 +276,8 @@ class ClosedLoop:
             If Newton does not converge from the guess (curvature beyond the reachable range).
         """
         g = ca.Function("g", [self.x, self.kappa], [self.f_expr])
-        G = ca.rootfinder("G", "newton", g, {"abstol": 1e-14, "max_iter": 100, "error_on_fail": False})
+        G = ca.rootfinder("G", "newton", g, {"abstol": 1e-14, "abstolStep": 1e-16, "max_iter": 100,
+                                             "error_on_fail": False})
         x0 = np.zeros(self.n_states) if guess is None else np.asarray(guess, dtype=float)
         sol = np.array(G(x0, kappa)).ravel()
         if not np.all(np.isfinite(sol)) or np.max(np.abs(self.f(sol, kappa))) > 1e-10:

@@ -78,13 +78,13 @@ def turn_parameters(cfg: Config, kappa: float = 0.0) -> list[float]:
 
 
 @lru_cache(maxsize=None)
-def _turn_functions(N: int, reverse: bool) -> tuple:
-    law = bsrvh_law(N, reverse)
+def _turn_functions(N: int, reverse: bool, feedforward: bool = False) -> tuple:
+    law = bsrvh_law(N, reverse, feedforward)
     kin = law.kin
     args_tail = (sp.Symbol("kappa", real=True), kin.v0, *kin.L, *law.gains)
     turn, path_r = {}, None
     for sigma in (1, -1):
-        st = steady_turn(N, sigma, reverse)
+        st = steady_turn(N, sigma, reverse, feedforward)
         targs = (st.R_N, *args_tail)
         turn[sigma] = sp.lambdify(targs, [list(st.R), list(st.psi[1:]), st.delta, st.omega, st.u_N, st.e_y, st.e_h],
                                   modules="numpy")
@@ -114,12 +114,14 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     if kappa == 0.0:
         return Equilibrium(kappa=0.0, x=tuple([0.0] * (N + 2)) + extra, psi_rad=tuple([0.0] * N), delta_rad=0.0,
                            omega_rad_s=0.0, e_y_m=0.0, e_theta_rad=0.0, e_h_rad=0.0, u_N_m_s=abs(v0))
-    turn, path_radius = _turn_functions(N, bool(cfg.run.reverse))
+    turn, path_radius = _turn_functions(N, bool(cfg.run.reverse), bool(cfg.bsrvh.feedforward))
     p = turn_parameters(cfg, kappa)
     target = 1.0 / abs(kappa)
     reach = math.sqrt(sum(x * x for x in cfg.vehicle.L_m))  # R_0 at R_N = 0
     a = (cfg.bsrvh.K_soft + abs(v0)) / cfg.bsrvh.K_ct
-    if abs(v0) / (cfg.bsrvh.K_head * reach) < math.pi / 2:
+    if cfg.bsrvh.feedforward:  # bsrvh-ff: the path radius is R_N itself
+        lo, hi = 0.5 * target, 2.0 * target
+    elif abs(v0) / (cfg.bsrvh.K_head * reach) < math.pi / 2:
         lo = 1e-12
         hi = target + a * math.tan(abs(v0) / (cfg.bsrvh.K_head * reach)) + 1.0
     else:

@@ -195,7 +195,7 @@ def validate(cfg: Config, kappa: float = DEFAULT_KAPPA, dts: tuple = DEFAULT_DTS
         A_sym = jac(*xr, k, *pv)
         jacobians.append(dict(kappa=k, max_abs_diff=float(np.max(np.abs(A_ad - A_sym))),
                               max_abs_entry=float(np.max(np.abs(A_sym))),
-                              saturation_ratios=m.ratios(xr).tolist()))
+                              saturation_ratios=m.ratios(xr, k).tolist()))
         equilibria.append(dict(kappa=k, rootfinder=xr.tolist(), closed_form=xc.tolist(),
                                max_abs_diff=float(np.max(np.abs(xr - xc)))))
     if x0 is None:

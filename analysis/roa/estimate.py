@@ -223,7 +223,7 @@ def lyapunov_estimate(model: ClosedLoop, kappa: float, x_eq: np.ndarray, starts:
         c = 0.0  # no level survived 40 reductions: the estimate is empty (reported, not raised)
     level = 0.999 * c
     # saturation-free level: smallest V where some saturation ratio reaches 1
-    ratios = model.R(model.x)
+    ratios = model.R(model.x, kappa)
     c_free_nlp = math.inf
     for k in range(ratios.shape[0]):
         ck, _, _ = _nlp_min_level(model, C, x_eq, ratios[k] ** 2 - 1.0, y_starts[: max(4, starts // 3)], eps)
@@ -262,7 +262,7 @@ class _Runner:
         states = absolute_from_error(X[:, :n], self.L, self.ref, self.cfg.run.reverse)
         dmax = math.radians(self.cfg.limits.delta_max_deg)
         # with a steering state the run starts from the sampled steering angle, else from the command
-        d0 = np.clip(X[:, n] if self.model.steering_state else self.model.delta_cmd(X), -dmax, dmax)
+        d0 = np.clip(X[:, n] if self.model.steering_state else self.model.delta_cmd(X, self.kappa), -dmax, dmax)
         res = simulate_batch(self.cfg, self.path, states, deltas0=d0)
         final = error_from_absolute(res.final_state, self.L, self.kappa, self.cfg.run.reverse)
         if self.model.steering_state:

@@ -75,6 +75,7 @@ class CheckReport:
 
     trailers: int
     checks: list
+    law: str = "bsrvh"  # "bsrvh" (the paper's) or "bsrvh-ff" (curvature feed-forward)
 
     @property
     def passed(self) -> bool:
@@ -85,10 +86,10 @@ class CheckReport:
         return [c.name for c in self.checks if not c.passed]
 
     def to_dict(self) -> dict:
-        return dict(passed=self.passed, checks=[c.to_dict() for c in self.checks])
+        return dict(passed=self.passed, law=self.law, trailers=self.trailers, checks=[c.to_dict() for c in self.checks])
 
     def to_text(self) -> str:
-        lines = [f"bsrvh check, N = {self.trailers}: {'PASSED' if self.passed else 'FAILED'} "
+        lines = [f"bsrvh check, {self.law}, N = {self.trailers}: {'PASSED' if self.passed else 'FAILED'} "
                  f"({sum(c.passed for c in self.checks)}/{len(self.checks)} checks)"]
         for c in self.checks:
             lines.append(f"  [{'ok' if c.passed else 'FAIL'}] {c.name}: value {_short(c.value)}, limit {_short(c.limit)}")
@@ -234,4 +235,4 @@ def run_checks(cfg: Config, progress=None) -> CheckReport:
         checks += fn()
         if progress is not None:
             progress(label)
-    return CheckReport(trailers=cfg.N, checks=checks)
+    return CheckReport(trailers=cfg.N, checks=checks, law="bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh")

@@ -12,7 +12,7 @@ from analysis.cli.common import add_config_args, emit_json, load_cfg
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="run every analytic check; exit 1 if any fails")
-    add_config_args(p)
+    add_config_args(p, law=True)
     p.add_argument("--json", action="store_true", help="print {passed, checks: [...]} as JSON")
     p.set_defaults(func=run)
 

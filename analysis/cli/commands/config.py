@@ -13,7 +13,7 @@ from analysis.cli.common import add_config_args, load_cfg
 
 def register(sub) -> None:
     p = sub.add_parser("config", help="print the effective configuration (TOML) that the other commands use")
-    add_config_args(p)
+    add_config_args(p, law=True)
     p.add_argument("--dump", action="store_true", required=True, help="write the configuration as TOML to stdout")
     p.set_defaults(func=run)
 

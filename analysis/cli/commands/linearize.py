@@ -21,7 +21,7 @@ def register(sub) -> None:
                    help="straight path (default) or a steady turn at --curvature")
     p.add_argument("--curvature", type=float, metavar="K",
                    help="signed path curvature, 1/m (only with --equilibrium curvature; default 1/15.5)")
-    add_config_args(p)
+    add_config_args(p, law=True)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the pole map and a K_head x K_psi1 gain map here")
     p.set_defaults(func=run)
@@ -73,7 +73,8 @@ def run(args) -> int:
         emit_json(out)
         return 0
     eq = lin.equilibrium
-    print(f"BS-RVH linearisation, N = {cfg.N}, v0 = {cfg.run.v0_m_s:g} m/s, kappa = {kappa:.5g} 1/m")
+    law = "bsrvh-ff (curvature feed-forward)" if cfg.bsrvh.feedforward else "BS-RVH"
+    print(f"{law} linearisation, N = {cfg.N}, v0 = {cfg.run.v0_m_s:g} m/s, kappa = {kappa:.5g} 1/m")
     print(f"  equilibrium       e_y* = {eq.e_y_m * 1000:.3f} mm, delta* = {math.degrees(eq.delta_rad):.3f} deg, "
           f"psi* = " + ", ".join(f"{math.degrees(p):.3f}" for p in eq.psi_rad) + " deg")
     print(f"  verdict           {verdict.verdict} (max Re = {verdict.max_real_part:.5f} 1/s; Routh "

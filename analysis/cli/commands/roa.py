@@ -19,7 +19,7 @@ def register(sub) -> None:
                    help="straight path, or a circle of curvature --kappa (default: straight)")
     p.add_argument("--kappa", type=float, default=None, metavar="1/m",
                    help="curvature of the 'curvature' equilibrium (default: 1/15.5, the circular path's arc)")
-    add_config_args(p)
+    add_config_args(p, law=True)
     # defaults: read from analysis.config.methods.ROASettings (the one place they are written)
     d = ROASettings()
     p.add_argument("--grid", type=int, default=d.grid, metavar="N",

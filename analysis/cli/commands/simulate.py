@@ -1,4 +1,4 @@
-"""``bsrvh simulate --path NAME|FILE.csv [--trailers N] [--controller NAME] [--config FILE] [--json] [--plot OUT.png]
+"""``bsrvh simulate --path NAME|FILE.csv [--trailers N] [--controller bsrvh|bsrvh-ff|dse|curv] [--config FILE] [--json] [--plot OUT.png]
 [--out RUN.csv|RUN.npz]``."""
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ def register(sub) -> None:
     p.add_argument("--path", required=True, metavar="NAME|FILE.csv",
                    help="straight, s-curve, circular, figure-eight, or a CSV of x,y waypoints")
     add_config_args(p)
-    p.add_argument("--controller", default="bsrvh", help="controller name (default: bsrvh)")
+    p.add_argument("--controller", default=None,
+                   help="bsrvh, bsrvh-ff, dse or curv (default: bsrvh, with the configuration's bsrvh.feedforward)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="write trajectories, hitch angles and steering")
     p.add_argument("--out", metavar="RUN.csv|RUN.npz",
@@ -21,6 +22,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import sys
+    import warnings
+
+    from analysis.config.feasibility import InfeasiblePathWarning
     from analysis.config.paths import resolve_path
     from analysis.sim.simulate import simulate
 
@@ -28,7 +33,14 @@ def run(args) -> int:
     prepare_series_file(args.out)
     cfg = load_cfg(args)
     path = resolve_path(args.path, cfg.run.path_ds_m)
-    res = simulate(cfg, path, args.controller)
+    with warnings.catch_warnings(record=True) as caught:  # an infeasible path: one line, no source excerpt
+        warnings.simplefilter("always", InfeasiblePathWarning)
+        res = simulate(cfg, path, args.controller or "bsrvh")
+    for w in caught:
+        if issubclass(w.category, InfeasiblePathWarning):
+            print(f"bsrvh: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if args.plot is not None:
         res.plot(args.plot)
     if args.out is not None:

@@ -15,7 +15,7 @@ from analysis.errors import ConfigError
 
 def register(sub) -> None:
     p = sub.add_parser("tune", help="search BS-RVH gains: linear filter, then simulation on every path")
-    add_config_args(p)
+    add_config_args(p, law=True)
     d = TuneSettings()
     p.add_argument("--budget", type=int, metavar="N",
                    help=f"gain sets to simulate, each on every built-in path (default {d.budget})")

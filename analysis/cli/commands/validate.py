@@ -7,7 +7,7 @@ from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_fi
 
 def register(sub) -> None:
     p = sub.add_parser("validate", help="CasADi checks: AD vs sympy Jacobians, CVODES vs Euler, rootfinder")
-    add_config_args(p)
+    add_config_args(p, law=True)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="write the Euler-vs-CVODES convergence plot")
     p.set_defaults(func=run)

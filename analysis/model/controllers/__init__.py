@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from analysis.errors import ConfigError
-from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh
+from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh, pack_bsrvh_ff
 from analysis.model.controllers.curv import curv_law, pack_curv
 from analysis.model.controllers.dse import dse_law, pack_dse
 
@@ -44,14 +44,17 @@ class ControllerSpec:
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     "bsrvh": ControllerSpec("bsrvh", 0, pack_bsrvh, "BS-RVH, Eqs. (13)-(18)"),
+    "bsrvh-ff": ControllerSpec("bsrvh-ff", 0, pack_bsrvh_ff,
+                               "BS-RVH with curvature feed-forward in Eq. (16) (robust variant, docs/robust.md)"),
     "dse": ControllerSpec("dse", 1, pack_dse, "DSE, direct single-trailer extension of reverse pure pursuit"),
     "curv": ControllerSpec("curv", 2, pack_curv, "CURV, curvature-based two-stage control after Zhao et al."),
 }
 
 
 def controller_spec(name: str) -> ControllerSpec:
-    """Look up a controller by name (case-insensitive; ``bs-rvh`` is accepted for ``bsrvh``)."""
-    key = name.lower().replace("-", "")
+    """Look up a controller by name (case-insensitive; ``bs-rvh`` is accepted for ``bsrvh``, ``bsrvhff`` for
+    ``bsrvh-ff``)."""
+    key = {"bsrvhff": "bsrvh-ff"}.get(name.lower().replace("-", ""), name.lower().replace("bs-rvh", "bsrvh"))
     if key not in CONTROLLERS:
         raise ConfigError(f"--controller {name!r}: unknown controller; choose one of {', '.join(CONTROLLERS)}")
     return CONTROLLERS[key]
@@ -70,7 +73,7 @@ def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, 
     parallel batch (540 -> 170 ns per state-step, benchmarks/bench.py; docs/performance.md).
     """
     if code == 0:
-        return bsrvh_law(cparams, state, pos, vel, xr, yr, thr, v0, L, reverse, sin_psi_max,
+        return bsrvh_law(cparams, state, pos, vel, xr, yr, thr, pk[j], v0, L, reverse, sin_psi_max,
                          tan_delta_max, errs, stage)
     if code == 1:
         return dse_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,

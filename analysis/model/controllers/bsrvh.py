@@ -1,7 +1,9 @@
 """BS-RVH law, Eqs. (13)-(18), compiled with numba (the simulator's fast path).
 
 This restates :func:`derivations.bsrvh.bsrvh_law`; ``tests/test_kernel.py`` shows the two agree to
-1e-12. Parameter vector ``cparams = [K_ct (1/s), K_soft (m/s), K_head (1/s), K_psi1..K_psiN (1/s)]``.
+1e-12. Parameter vector ``cparams = [K_ct (1/s), K_soft (m/s), K_head (1/s), K_psi1..K_psiN (1/s), ff]``
+with ``ff = 1`` for the ``bsrvh-ff`` variant (curvature feed-forward ``kappa_ref u_N`` in Eq. 16, ``kappa_ref``
+the path curvature at the reference sample ``j``) and ``0`` for the paper's law.
 
 Diagnostics are written in place:
 
@@ -20,13 +22,13 @@ from numba import njit
 
 from analysis.model.kernel import pose_errors, wrap
 
-__all__ = ["bsrvh_law", "pack_bsrvh"]
+__all__ = ["bsrvh_law", "pack_bsrvh", "pack_bsrvh_ff"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.ndarray, xr: float, yr: float,
-              thr: float, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray, tan_delta_max: float,
-              errs: np.ndarray, stage: np.ndarray) -> float:
+              thr: float, kr: float, v0: float, L: np.ndarray, reverse: bool, sin_psi_max: np.ndarray,
+              tan_delta_max: float, errs: np.ndarray, stage: np.ndarray) -> float:
     """Steering command delta_BS-RVH (rad), Eq. (18), from the state and the reference point."""
     n = L.shape[0] - 1
     k_ct = cparams[0]
@@ -40,6 +42,8 @@ def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.n
     errs[1] = e_th
     errs[2] = e_h
     thd = k_head * e_h  # Eq. (16)
+    if cparams[3 + n] != 0.0:  # bsrvh-ff: the reference arc's heading rate at the last axle's travel speed
+        thd += kr * (-vel[n] if reverse else vel[n])
     stage[0, n] = thd
     for i in range(n, 0, -1):  # Eq. (17), rear to front
         vp = vel[i - 1]
@@ -63,4 +67,11 @@ def bsrvh_law(cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, vel: np.n
 def pack_bsrvh(cfg) -> np.ndarray:
     """``cparams`` for :func:`bsrvh_law` from a :class:`analysis.config.params.Config`."""
     g = cfg.bsrvh
-    return np.array([g.K_ct, g.K_soft, g.K_head, *g.K_psi], dtype=np.float64)
+    return np.array([g.K_ct, g.K_soft, g.K_head, *g.K_psi, float(g.feedforward)], dtype=np.float64)
+
+
+def pack_bsrvh_ff(cfg) -> np.ndarray:
+    """``cparams`` of the ``bsrvh-ff`` variant: the configuration's gains with the feed-forward on."""
+    p = pack_bsrvh(cfg)
+    p[-1] = 1.0
+    return p

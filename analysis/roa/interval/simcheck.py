@@ -258,7 +258,7 @@ def simulate_certificate(cfg: Config, cert, n: int = 10000, seed: int = 0, setti
     W = np.asarray(cert.quadratic.W, dtype=float)
     X, boundary = sample_ellipsoid(W, x_eq, c, n, np.random.default_rng(seed))
     dmax = math.radians(cfg.limits.delta_max_deg)
-    d0 = X[:, -1] if model.steering_state else model.delta_cmd(X)
+    d0 = X[:, -1] if model.steering_state else model.delta_cmd(X, cert.kappa)
     clipped = int(np.sum(np.abs(d0) > dmax))  # _Runner clips these; a proved set keeps |delta| < delta_max
     run = _Runner(cfg, model, cert.kappa, x_eq, progress, s)
     classes = run(X, f"simcheck {cert.model}")
