@@ -77,9 +77,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.basicConfig(format="bsrvh: %(levelname)s: %(name)s: %(message)s")
         for name in ("analysis", "derivations", "distributed", "numba"):
             logging.getLogger(name).setLevel(max(level, logging.INFO) if name in ("distributed", "numba") else level)
+        import warnings
+
         if not args.quiet:
             _compile_notice(args.command)
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # a library warning (an infeasible path, ...) is one line, as every other message of the CLI
+            warnings.showwarning = lambda message, category, *_a, **_k: print(  # noqa: E731
+                f"bsrvh: warning: {message}", file=sys.stderr)
+            return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"bsrvh: error: {exc}", file=sys.stderr)
         return 2

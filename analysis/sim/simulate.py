@@ -33,9 +33,11 @@ True
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from analysis.config.feasibility import InfeasiblePathWarning, infeasibility_warning
 from analysis.model.controllers import controller_spec
 from analysis.model.kernel import wrap_angles
 from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, TIMEOUT, BatchOut, Model, Reference, Series, \
@@ -104,6 +106,8 @@ def loop_model(cfg: Config, code: int = 0) -> Model:
 def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh") -> SimSetup:
     """Pack a configuration, a path and a controller name for the compiled loop.
 
+    ``controller = "bsrvh"`` runs the configuration's BS-RVH law (``bsrvh.feedforward``), and
+    ``"bsrvh-ff"`` the feed-forward variant whatever the configuration; the setup is labelled with the law run.
     ``path`` is a :class:`ReferencePath` or a path spec for :func:`analysis.config.paths.resolve_path`
     (a built-in name such as ``"circular"``, or a CSV file), resampled at ``cfg.run.path_ds_m``.
     """
@@ -118,8 +122,10 @@ def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh"
     ref = Reference(x=path.x, y=path.y, theta=path.theta, s=path.s, kappa=path.kappa,
                     window=int(cfg.run.window_points), step_max=step_max,
                     interpolate=bool(cfg.run.interpolate_reference), exact=False, curvature=0.0)
+    cparams = spec.pack(cfg)
+    name = ("bsrvh-ff" if cparams[-1] else "bsrvh") if spec.code == 0 else spec.name  # the BS-RVH law actually run
     return SimSetup(
-        cfg=cfg, path=path, controller=spec.name, code=spec.code, cparams=spec.pack(cfg), L=m.L, v0=m.v0, dt=m.dt,
+        cfg=cfg, path=path, controller=name, code=spec.code, cparams=cparams, L=m.L, v0=m.v0, dt=m.dt,
         reverse=m.reverse, sin_psi_max=m.sin_psi_max, tan_delta_max=m.tan_delta_max, delta_max=m.delta_max,
         delta_rate_max=math.radians(cfg.limits.delta_rate_max_deg_s),
         psi_jk=math.radians(cfg.limits.psi_jackknife_deg), step_max=step_max, c_succ=float(cfg.run.c_succ_pct),
@@ -241,8 +247,15 @@ def simulate(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh", 
         ``[x0, y0, theta_0..theta_N]`` (m, rad); default :func:`default_initial_state`.
     delta0 : float
         Steering angle applied before the first step, rad.
+
+    Warns
+    -----
+    InfeasiblePathWarning
+        The path asks for more than the limits allow (:func:`analysis.config.feasibility.check_path`); the run goes on.
     """
     setup = make_setup(cfg, path, controller)
+    if (msg := infeasibility_warning(cfg, setup.path)) is not None:  # every controller alike; cached per path
+        warnings.warn(msg, InfeasiblePathWarning, stacklevel=2)
     s0 = default_initial_state(setup) if initial_state is None else _check_state(initial_state, setup)
     if not math.isfinite(delta0) or abs(delta0) > setup.delta_max:
         raise ConfigError(f"delta0 = {delta0!r}: must be finite, within +-delta_max = {math.degrees(setup.delta_max):g} deg")
@@ -315,12 +328,15 @@ def simulate_batch(cfg: Config, path: ReferencePath | str, initial_states: np.nd
         One initial state per run; default: ``B`` copies of :func:`default_initial_state` where
         ``B`` is the number of ``cparams`` rows.
     cparams : array (B, P) or (1, P), optional
-        One controller parameter vector per run (a gain sweep); default: the configuration's.
+        One controller parameter vector per run (a gain sweep); default: the configuration's. BS-RVH rows may
+        hold the gains only (``N + 3`` columns); the law flag (``bsrvh-ff``) is then the setup's.
     deltas0 : array (B,), optional
         Initial steering angles, rad; default zeros.
     """
     setup = make_setup(cfg, path, controller)
     cp = setup.cparams[None, :] if cparams is None else np.ascontiguousarray(np.atleast_2d(cparams), dtype=np.float64)
+    if setup.code == 0 and cp.shape[1] == setup.cparams.size - 1:  # BS-RVH gain rows without the law flag
+        cp = np.ascontiguousarray(np.column_stack([cp, np.full(cp.shape[0], setup.cparams[-1])]))
     if cp.shape[1] != setup.cparams.size or not np.all(np.isfinite(cp)):
         raise ConfigError(f"cparams: must be finite with {setup.cparams.size} columns for {setup.controller}")
     if initial_states is None:

@@ -22,10 +22,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    import sys
-    import warnings
-
-    from analysis.config.feasibility import InfeasiblePathWarning
     from analysis.config.paths import resolve_path
     from analysis.sim.simulate import simulate
 
@@ -33,14 +29,7 @@ def run(args) -> int:
     prepare_series_file(args.out)
     cfg = load_cfg(args)
     path = resolve_path(args.path, cfg.run.path_ds_m)
-    with warnings.catch_warnings(record=True) as caught:  # an infeasible path: one line, no source excerpt
-        warnings.simplefilter("always", InfeasiblePathWarning)
-        res = simulate(cfg, path, args.controller or "bsrvh")
-    for w in caught:
-        if issubclass(w.category, InfeasiblePathWarning):
-            print(f"bsrvh: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    res = simulate(cfg, path, args.controller or "bsrvh")  # an infeasible path warns in one line (cli.main)
     if args.plot is not None:
         res.plot(args.plot)
     if args.out is not None:
