@@ -34,7 +34,7 @@ from typing import Any
 from analysis.config.params import _check_number, _p, _range_text
 from analysis.errors import ConfigError
 
-__all__ = ["CrossCheckSettings", "PathDimensions", "ProofSettings", "ROASettings", "TuneSettings",
+__all__ = ["CrossCheckSettings", "ParetoSettings", "PathDimensions", "ProofSettings", "ROASettings", "TuneSettings",
            "method_settings_reference"]
 
 
@@ -206,6 +206,37 @@ class TuneSettings:
         return replace(base, **{k: v for k, v in overrides.items() if v is not None})
 
 
+@dataclass(frozen=True)
+class ParetoSettings:
+    """Settings of the multi-objective gain search (:func:`analysis.studies.pareto.pareto_front`).
+
+    NSGA-II (pymoo) over the log-gains: ``population`` gain sets per generation, ``generations``
+    generations (the start, the configuration's own gains, is seeded into the first). The simulated
+    e_y basin of every feasible set is bisected: ``scan`` geometric offsets up to ``basin_max_m``,
+    then ``bisect`` halvings of the bracket of the first failure.
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range.
+    """
+
+    population: int = _s(24, "gain sets", "gain sets per NSGA-II generation", 4, 1000, kind=int)
+    generations: int = _s(10, "generations", "NSGA-II generations", 1, 1000, kind=int)
+    seed: int = _s(0, "-", "seed of NSGA-II", 0, 2**32 - 1, kind=int)
+    zeta_min: float = _s(0.1, "-", "least damping ratio of every mode, straight line and the paper's circle", 0.0, 1.0)
+    delay_margin_min_s: float = _s(0.2, "s", "least delay margin at the steering input", 0.0, 100.0)
+    basin_max_m: float = _s(2.0, "m", "largest sideways offset tried for the simulated e_y basin", 0.01, 10.0)
+    scan: int = _s(10, "offsets", "geometric offsets from 1 mm to basin_max_m before the bisection", 2, 100, kind=int)
+    bisect: int = _s(7, "halvings", "bisection steps on the bracket of the first failing offset", 0, 50, kind=int)
+    prove: int = _s(4, "gain sets", "front points given an interval proof (the 'ct' model, straight line)",
+                    0, 100, kind=int)
+    proof_budget_s: float = _s(20.0, "s", "wall-time budget of each proof", 1.0, 3600.0)
+
+    def __post_init__(self) -> None:
+        _validate(self, "pareto")
+
+
 def _turn_room(name: str, turn_deg: float, radius_m: float, clothoids: float, clothoid_m: float) -> None:
     """Raise unless the arc of a turn, ``radians(turn_deg) radius_m - clothoids clothoid_m``, is positive."""
     room = math.radians(turn_deg) * radius_m
@@ -259,7 +290,7 @@ def method_settings_reference() -> list[dict[str, Any]]:
     """
     rows = []
     for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
-                        ("tune", TuneSettings), ("proof", ProofSettings)):
+                        ("tune", TuneSettings), ("proof", ProofSettings), ("pareto", ParetoSettings)):
         for f in fields(cls):
             allowed = (" or ".join(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 
+from analysis.cli.commands.tune_pareto import add_arguments, run_pareto
 from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file, write_text_atomic
 from analysis.config.methods import TuneSettings
 from analysis.errors import ConfigError
@@ -31,6 +32,10 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=2, metavar="W", help="workers of the local cluster (default 2)")
     p.add_argument("--plot", metavar="FILE.png", help="write the search history and eigenvalues")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--objective", choices=("rmse", "pareto"), default="rmse",
+                   help="rmse (default): the lexicographic RMSE search; pareto: NSGA-II on accuracy against basin "
+                        "(docs/robust.md)")
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -108,6 +113,8 @@ def _text(res) -> str:
 def run(args) -> int:
     from analysis.studies.tune import tune_on_cluster
 
+    if args.objective == "pareto":
+        return run_pareto(args)
     TuneSettings.with_overrides(budget=args.budget, seed=args.seed, sigma=args.sigma)  # bad values: exit 2 now
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be at least 1")
