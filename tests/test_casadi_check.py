@@ -57,6 +57,24 @@ def test_euler_vs_cvodes_first_order(model):
     assert d[-1] < 1e-3
 
 
+def test_feedforward_euler_vs_cvodes_first_order():
+    """bsrvh-ff: the simulator's numba law on the exact arc (its kappa_ref from the arc) converges at first order
+    to CVODES on the symbolic ff loop, and its Jacobian is sympy's."""
+    from analysis.config.params import load_config
+    from analysis.model.closed_loop import ClosedLoop
+
+    m = ClosedLoop(load_config().with_overrides({"bsrvh": {"feedforward": True}}))
+    x_eq = np.array(m.equilibrium(KAPPA).x)
+    assert abs(x_eq[0]) == 0.0
+    J = sympy_jacobian(2, True, True)(*x_eq, KAPPA, *m.p)
+    assert np.max(np.abs(m.jacobian(x_eq, KAPPA) - J)) < 1e-10
+    x0 = x_eq + np.array([0.002, 0.002, 0.0, 0.0])
+    ref = cvodes_run(m, x0, KAPPA, 10.0)
+    d = [np.max(np.abs(euler_run(m.cfg, x0, KAPPA, dt, 10.0) - ref)) for dt in (0.01, 0.005, 0.0025)]
+    ratios = np.array(d[:-1]) / np.array(d[1:])
+    assert np.all((ratios > 1.9) & (ratios < 2.2)), ratios
+
+
 def test_wrong_model_is_detected(model):
     """A check that can fail: CVODES at a different curvature does not converge to Euler's answer."""
     cfg = model.cfg

@@ -77,3 +77,23 @@ def test_feedforward_config_and_controller_names():
     ff = cfg.with_overrides({"bsrvh": {"feedforward": True}})
     assert make_setup(ff, "circular", "bsrvh").controller == "bsrvh-ff"  # labelled with the law run
     assert controller_spec("BS-RVH-FF").name == "bsrvh-ff"
+
+
+def test_curvature_preview_is_the_arc_curvature_on_arcs_and_a_ramp_across_a_step():
+    """The preview (bsrvh.kappa_preview_m) is a centred mean of the path curvature: exact on arcs and on
+    clothoid interiors (kappa linear in s), so every analysis about an arc is unchanged; a step becomes a ramp."""
+    from analysis.config.paths import Segment, from_profile
+    from analysis.sim.simulate import make_setup, preview_curvature
+
+    arc = from_profile("arc", [Segment(30.0, KAPPA, KAPPA)], 0.01)
+    assert np.max(np.abs(preview_curvature(arc, 8.0) - KAPPA)) < 1e-12
+    clo = from_profile("clothoid", [Segment(30.0, 0.0, KAPPA)], 0.01)
+    inner = (clo.s > 5.0) & (clo.s < 25.0)
+    assert np.max(np.abs(preview_curvature(clo, 8.0)[inner] - clo.kappa[inner])) < 1e-9
+    step = from_profile("step", [Segment(10.0, 0.0, 0.0), Segment(20.0, KAPPA, KAPPA)], 0.01)
+    k = preview_curvature(step, 8.0)
+    at = lambda s: float(k[np.argmin(np.abs(step.s - s))])  # noqa: E731
+    assert at(5.9) == 0.0 and at(10.0) == pytest.approx(KAPPA / 2, rel=1e-2) and at(14.1) == pytest.approx(KAPPA)
+    cfg = load_config().with_overrides({"bsrvh": {"kappa_preview_m": 8.0}})
+    assert np.array_equal(make_setup(cfg, step, "bsrvh").reference.kappa, step.kappa)  # the paper's law: no preview
+    assert np.array_equal(make_setup(cfg, step, "bsrvh-ff").reference.kappa, k)

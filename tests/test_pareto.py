@@ -42,6 +42,7 @@ def test_paper_gains_violate_the_damping_constraint():
     p = evaluate_point(cfg, gain_vector(cfg), force=True)
     assert not p.feasible
     assert p.violations["zeta"] > 0.07 and p.zeta_min < 0.03
+    assert p.violations["stress"] == 2.0  # both the curvature step and the 0.25 m start jackknife
     assert p.delay_margin_s == pytest.approx(0.469, abs=0.01)
     assert p.accuracy == pytest.approx(0.0209 / 0.021, rel=0.02)  # the circle binds: 20.9 mm of 21 mm
 
@@ -50,11 +51,13 @@ def test_nearest_sample_rule_rate_limits_stiff_gains_only():
     """With the paper's reference rule Eq. (28) binds on 11-19 % of the steps at K_ct = K_head = 0.3 (the
     reference heading steps by kappa ds), on none at 0.1; the interpolated rule removes it at 0.3 too."""
     cfg = load_config().with_overrides({"bsrvh": {"feedforward": True}})
-    p = evaluate_point(cfg, np.array([0.3, 0.5, 0.3, 2.0, 1.0]), basin=0.0)
+    s = ParetoSettings(stress=False)
+    p = evaluate_point(cfg, np.array([0.3, 0.5, 0.3, 2.0, 1.0]), s, basin=0.0)
     assert not p.feasible and min(p.rate_limited_pct.values()) > 5.0
-    assert evaluate_point(cfg, np.array([0.1, 0.5, 0.1, 1.0, 1.0]), basin=0.0).feasible
-    q = evaluate_point(cfg.with_overrides(INTERP), np.array([0.3, 0.5, 0.3, 2.0, 1.0]), basin=0.0)
+    assert evaluate_point(cfg, np.array([0.1, 0.5, 0.1, 1.0, 1.0]), s, basin=0.0).feasible
+    q = evaluate_point(cfg.with_overrides(INTERP), np.array([0.3, 0.5, 0.3, 2.0, 1.0]), s, basin=0.0)
     assert q.feasible and q.accuracy < 1.0
+    assert "stress" not in q.violations
 
 
 def _pt(acc, basin, feasible=True):

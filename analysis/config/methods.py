@@ -43,14 +43,20 @@ def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
     return field(default=default, metadata=_p(*args, **kwargs).metadata)
 
 
+def _choices_text(choices: tuple) -> str:
+    """``'max or mean'``; booleans as TOML spells them (``true or false``)."""
+    return " or ".join(str(c).lower() if isinstance(c, bool) else str(c) for c in choices)
+
+
 def _validate(obj: Any, prefix: str) -> None:
     """Check every field of the frozen dataclass ``obj`` against its metadata (a range, or ``choices``);
     store the normalised value."""
     for f in fields(obj):
         value = getattr(obj, f.name)
         if "choices" in f.metadata:
-            if value not in f.metadata["choices"]:
-                raise ConfigError(f"{prefix}.{f.name} = {value!r}: choose {' or '.join(f.metadata['choices'])}")
+            ch = f.metadata["choices"]
+            if value not in ch or (isinstance(ch[0], bool) and not isinstance(value, bool)):
+                raise ConfigError(f"{prefix}.{f.name} = {value!r}: choose {_choices_text(ch)}")
             continue
         object.__setattr__(obj, f.name, _check_number(f"{prefix}.{f.name}", value, f.metadata))
 
@@ -229,6 +235,10 @@ class ParetoSettings:
     basin_max_m: float = _s(2.0, "m", "largest sideways offset tried for the simulated e_y basin", 0.01, 10.0)
     scan: int = _s(10, "offsets", "geometric offsets from 1 mm to basin_max_m before the bisection", 2, 100, kind=int)
     bisect: int = _s(7, "halvings", "bisection steps on the bracket of the first failing offset", 0, 50, kind=int)
+    stress: bool = field(default=True, metadata=dict(unit="-", choices=(True, False), doc="constraint: the "
+                         "curvature-step circle and the 0.25 m sideways start complete (analysis.studies.stress)"))
+    preview_max_m: float = _s(16.0, "m", "bsrvh-ff: the curvature preview bsrvh.kappa_preview_m is searched in "
+                              "[0, preview_max_m] (0: not searched)", 0.0, 100.0)
     prove: int = _s(4, "gain sets", "front points given an interval proof (the 'ct' model, straight line)",
                     0, 100, kind=int)
     proof_budget_s: float = _s(20.0, "s", "wall-time budget of each proof", 1.0, 3600.0)
@@ -292,7 +302,7 @@ def method_settings_reference() -> list[dict[str, Any]]:
     for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
                         ("tune", TuneSettings), ("proof", ProofSettings), ("pareto", ParetoSettings)):
         for f in fields(cls):
-            allowed = (" or ".join(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
+            allowed = (_choices_text(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,
                              unit=f.metadata["unit"], allowed=allowed, meaning=f.metadata["doc"]))
     return rows

@@ -88,6 +88,8 @@ class BSRVHGains:
                                   lo_open=True, per_body=0)
     feedforward: bool = _p("-", "false: the paper's Eq. (16); true: the bsrvh-ff variant, theta_N,d' = kappa_ref u_N "
                            "+ K_head e_h (curvature feed-forward; --controller bsrvh-ff sets it)", kind=bool)
+    kappa_preview_m: float = _p("m", "bsrvh-ff: kappa_ref is the mean path curvature over this arc length ahead of "
+                                "the reference sample (0: the sample's own; equal to kappa on every arc)", 0.0, 100.0)
 
 
 @dataclass(frozen=True)

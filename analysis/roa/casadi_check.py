@@ -49,7 +49,7 @@ DEFAULT_HORIZON_S = 10.0
 DEFAULT_KAPPA = 1.0 / C_RADIUS_M
 
 
-def sympy_jacobian(N: int, reverse: bool = True):
+def sympy_jacobian(N: int, reverse: bool = True, feedforward: bool = False):
     """The validator's independent Jacobian: ``(x, kappa, params) -> d f_free / dx`` by *sympy* differentiation.
 
     Lambdified (numpy) from :func:`derivations.closed_loop.closed_loop`; the model's Jacobian is CasADi's AD
@@ -60,7 +60,7 @@ def sympy_jacobian(N: int, reverse: bool = True):
     from derivations.closed_loop import closed_loop
     from derivations.export import lambdify_matrix
 
-    sl = closed_loop(N, reverse)
+    sl = closed_loop(N, reverse, "ideal", feedforward)
     J = sl.f_free.jacobian(sp.Matrix(sl.state))
     return lambdify_matrix((*sl.state, sl.kappa, *sl.params), J)
 
@@ -185,7 +185,7 @@ def validate(cfg: Config, kappa: float = DEFAULT_KAPPA, dts: tuple = DEFAULT_DTS
     if len(dts) < 2 or any(not (d > 0) for d in dts):
         raise ConfigError("dts: need at least two positive steps")
     m = ClosedLoop(cfg) if model is None else model
-    jac = sympy_jacobian(cfg.N, cfg.run.reverse)
+    jac = sympy_jacobian(cfg.N, cfg.run.reverse, bool(cfg.bsrvh.feedforward))
     pv = m.p
     jacobians, equilibria = [], []
     for k in (0.0, float(kappa)):

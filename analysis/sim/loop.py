@@ -211,7 +211,8 @@ def metrics_record(n: int) -> Metrics:
 def arc_reference(kappa: float) -> Reference:
     """Exact reference on the line (``kappa = 0``) or circle of curvature ``kappa`` (1/m) through the origin."""
     z = np.zeros(1)
-    return Reference(z, z, z, z, z, 0, 0.0, False, True, float(kappa))
+    # the curvature array holds the arc's curvature: the bsrvh-ff law reads its feed-forward from it (j = 0)
+    return Reference(z, z, z, z, np.full(1, float(kappa)), 0, 0.0, False, True, float(kappa))
 
 
 #: Record types of :func:`step_loop`.

@@ -103,6 +103,31 @@ def loop_model(cfg: Config, code: int = 0) -> Model:
                  rate_limited=True)
 
 
+def preview_curvature(path: ReferencePath, length_m: float) -> np.ndarray:
+    """Mean path curvature (1/m) over ``[s_j, s_j + length_m]`` at every sample ``j`` (shorter at the end).
+
+    The curvature preview of ``bsrvh-ff``: from the trapezoid integral of ``kappa`` over ``s``, so a curvature
+    step becomes a ramp that starts ``length_m`` before it; on an arc it is the arc's curvature.
+
+    Examples
+    --------
+    >>> from analysis.config.paths import Segment, from_profile
+    >>> p = from_profile("step", [Segment(10.0, 0.0, 0.0), Segment(10.0, 0.1, 0.1)], 0.5)
+    >>> k = preview_curvature(p, 2.0)
+    >>> float(k[0]), round(float(k[18]), 6), float(k[-1])
+    (0.0, 0.05, 0.1)
+    """
+    s, k = path.s, path.kappa
+    K = np.concatenate([[0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(s))])
+    half = 0.5 * length_m
+    a, b = np.maximum(s - half, s[0]), np.minimum(s + half, s[-1])
+    width = b - a
+    out = k.copy()
+    ok = width > 0
+    out[ok] = (np.interp(b[ok], s, K) - np.interp(a[ok], s, K)) / width[ok]
+    return out
+
+
 def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh") -> SimSetup:
     """Pack a configuration, a path and a controller name for the compiled loop.
 
@@ -119,10 +144,13 @@ def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh"
     m = loop_model(cfg, spec.code)
     t_max = min(cfg.run.t_max_s, cfg.run.t_max_factor * path.length / abs(cfg.run.v0_m_s))
     step_max = float(np.max(np.hypot(np.diff(path.x), np.diff(path.y))))
-    ref = Reference(x=path.x, y=path.y, theta=path.theta, s=path.s, kappa=path.kappa,
+    cparams = spec.pack(cfg)
+    kappa = path.kappa
+    if spec.code == 0 and cparams[-1] and cfg.bsrvh.kappa_preview_m > 0.0:
+        kappa = preview_curvature(path, cfg.bsrvh.kappa_preview_m)
+    ref = Reference(x=path.x, y=path.y, theta=path.theta, s=path.s, kappa=kappa,
                     window=int(cfg.run.window_points), step_max=step_max,
                     interpolate=bool(cfg.run.interpolate_reference), exact=False, curvature=0.0)
-    cparams = spec.pack(cfg)
     name = ("bsrvh-ff" if cparams[-1] else "bsrvh") if spec.code == 0 else spec.name  # the BS-RVH law actually run
     return SimSetup(
         cfg=cfg, path=path, controller=name, code=spec.code, cparams=cparams, L=m.L, v0=m.v0, dt=m.dt,

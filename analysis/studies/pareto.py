@@ -3,12 +3,15 @@
 Method (docs/robust.md has the measurements):
 
 1. **Space.** ``log10`` of ``K_ct`` (1/s), ``K_soft`` (m/s), ``K_head`` (1/s), ``K_psi1..K_psiN`` (1/s) in
-   :data:`analysis.studies.tune.DEFAULT_BOUNDS`; the configuration's law (``bsrvh.feedforward``) is fixed.
+   :data:`analysis.studies.tune.DEFAULT_BOUNDS`, and for ``bsrvh-ff`` the curvature preview
+   ``bsrvh.kappa_preview_m`` in ``[0, preview_max_m]`` (linear); the law (``bsrvh.feedforward``) is fixed.
 2. **Constraints** (``g <= 0`` feasible, pymoo's convention), from the one closed-loop model:
    - every mode's damping ratio ``>= zeta_min`` at the straight line and at the paper's circle (1/15.5 m);
    - the delay margin at the steering input ``>= delay_margin_min_s`` (straight line);
    - on the three curved paths: completed, no rate-limited step (Eq. 28 never binds), no command beyond
-     ``delta_max`` and no saturated Eq. (17) stage (``d_sat = 0``).
+     ``delta_max`` and no saturated Eq. (17) stage (``d_sat = 0``);
+   - with ``stress``: the circle entered with a curvature step and the start shifted 0.25 m sideways
+     complete (:mod:`analysis.studies.stress`).
 3. **Objectives** (both minimised):
    - accuracy ``max_p RMSE_y(p) / RMSE_paper(p)`` over the S-curve, circle and figure-eight, against
      Table 2 (N = 2) or Table 3 (N = 3);
@@ -151,6 +154,8 @@ class ParetoPoint:
     proved_e_y_m: float | None = None
     proof_grade: str | None = None
     rate_limited_pct: dict = field(default_factory=dict)
+    preview_m: float = 0.0
+    stress: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         fin = lambda v: None if v is None or not math.isfinite(v) else float(v)  # noqa: E731
@@ -158,7 +163,8 @@ class ParetoPoint:
                     accuracy=fin(self.accuracy), rmse_y_m={k: fin(v) for k, v in self.rmse_y_m.items()},
                     simulated_basin_e_y_m=fin(self.basin_m), zeta_min=fin(self.zeta_min),
                     delay_margin_s=fin(self.delay_margin_s), proved_e_y_m=fin(self.proved_e_y_m),
-                    proof_grade=self.proof_grade, rate_limited_pct=self.rate_limited_pct)
+                    proof_grade=self.proof_grade, rate_limited_pct=self.rate_limited_pct,
+                    kappa_preview_m=self.preview_m, stress=self.stress)
 
 
 def _linear(cfg: Config, zeta_min: float) -> tuple[float, float | None, dict]:
@@ -178,16 +184,19 @@ def _linear(cfg: Config, zeta_min: float) -> tuple[float, float | None, dict]:
 
 
 def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None = None,
-                   basin: float | None = None, force: bool = False) -> ParetoPoint:
+                   basin: float | None = None, force: bool = False, preview_m: float | None = None) -> ParetoPoint:
     """Constraints and objectives of one gain row (:func:`gain_names` order) under ``cfg``'s law and limits.
 
     ``basin`` (m) skips the basin bisection when it is known (:func:`simulated_basin` runs it in batches).
     ``force`` simulates even a set that fails the linear constraints (the start, to mark it on the front).
+    ``preview_m`` sets ``bsrvh.kappa_preview_m`` (default: the configuration's).
     """
     from analysis.sim.simulate import simulate
+    from analysis.studies.stress import stress_cases
 
     s = settings or ParetoSettings()
-    c = cfg.with_overrides(gains_to_overrides(row))
+    preview = float(cfg.bsrvh.kappa_preview_m if preview_m is None else preview_m)
+    c = cfg.with_overrides({"bsrvh": {**gains_to_overrides(row)["bsrvh"], "kappa_preview_m": preview}})
     gains = dict(zip(gain_names(cfg.N), (float(v) for v in row)))
     zeta, dm, viol = _linear(c, s.zeta_min)
     viol.update(zeta=s.zeta_min - zeta, delay_margin=s.delay_margin_min_s - (dm if dm is not None else -1.0))
@@ -203,12 +212,18 @@ def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None
             bad += (m.status != "completed") + rl[p] + float(np.max(np.abs(res.delta_cmd)) > dmax)
             bad += float(np.max(m.saturation_residual_max) > 0.0)
         viol["nominal_paths"] = bad
+    stress = {}
+    if s.stress and (force or all(v <= 0 for v in viol.values())):
+        for r in stress_cases(c, cases=("curvature step", "offset 0.25 m")).rows:
+            stress[r["case"]] = dict(status=r["status"], completion_pct=r["completion_pct"], rmse_y_m=r["rmse_y_m"])
+        viol["stress"] = float(sum(v["status"] != "completed" for v in stress.values()))
     acc = max((rmse[p] / paper_row("bsrvh", p, cfg.N)["rmse_y_m"] for p in rmse), default=math.inf)
     feasible = all(v <= 0 for v in viol.values())
     if basin is None:
         basin = float(simulated_basin(c, np.asarray(row)[None, :], s)[0]) if feasible or force else 0.0
     return ParetoPoint(gains=gains, feasible=feasible, violations=viol, accuracy=acc, rmse_y_m=rmse,
-                       basin_m=float(basin), zeta_min=zeta, delay_margin_s=dm, rate_limited_pct=rl)
+                       basin_m=float(basin), zeta_min=zeta, delay_margin_s=dm, rate_limited_pct=rl,
+                       preview_m=preview, stress=stress)
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,8 +248,9 @@ class ParetoResult:
 
     def config(self, name: str) -> Config:
         """The configuration of chosen point ``name`` (``"robust"``, ...)."""
-        g = self.chosen[name].gains
-        return self.cfg.with_overrides(gains_to_overrides([g[k] for k in gain_names(self.cfg.N)]))
+        p = self.chosen[name]
+        g = gains_to_overrides([p.gains[k] for k in gain_names(self.cfg.N)])["bsrvh"]
+        return self.cfg.with_overrides({"bsrvh": {**g, "kappa_preview_m": p.preview_m}})
 
     def to_toml(self, name: str) -> str:
         """Chosen point ``name`` as a full configuration, with a header saying how it was found."""
@@ -244,7 +260,9 @@ class ParetoResult:
                 f"seed {self.settings.seed}; {len(self.points)} sets evaluated",
                 f"# accuracy {p.accuracy:.3g} x the paper's RMSE_y, simulated e_y basin {p.basin_m:.3g} m, "
                 f"min damping {p.zeta_min:.3f}, delay margin {p.delay_margin_s or float('nan'):.3g} s"
-                + (f", proved e_y {p.proved_e_y_m:.3g} m" if p.proved_e_y_m else ""), ""]
+                + (f", proved e_y {p.proved_e_y_m:.3g} m" if p.proved_e_y_m else ""),
+                f"# curvature preview {p.preview_m:.3g} m; stress: "
+                + (", ".join(f"{k} {v['status']}" for k, v in p.stress.items()) or "not run"), ""]
         return "\n".join(head) + self.config(name).to_toml()
 
     def plot(self):
@@ -290,7 +308,8 @@ def _prove(cfg: Config, p: ParetoPoint, budget_s: float) -> ParetoPoint:
 
     from analysis.roa.interval.certify import certify
 
-    c = cfg.with_overrides(gains_to_overrides([p.gains[k] for k in gain_names(cfg.N)]))
+    g = gains_to_overrides([p.gains[k] for k in gain_names(cfg.N)])["bsrvh"]
+    c = cfg.with_overrides({"bsrvh": {**g, "kappa_preview_m": p.preview_m}})
     try:
         cert = certify(c, "ct", 0.0, settings=ProofSettings(budget_s=budget_s))
     except ConfigError:
@@ -313,7 +332,12 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
     names = gain_names(cfg.N)
     box = np.log10(np.array([DEFAULT_BOUNDS["K_psi" if k.startswith("K_psi") else k] for k in names]))
     start_row = gain_vector(cfg)
-    problem = Problem(n_var=len(names), n_obj=2, n_ieq_constr=3, xl=box[:, 0], xu=box[:, 1])
+    start_x = np.log10(start_row)
+    search_preview = bool(cfg.bsrvh.feedforward) and s.preview_max_m > 0.0
+    if search_preview:  # the preview is searched on a linear scale, in metres
+        box = np.vstack([box, [0.0, s.preview_max_m]])
+        start_x = np.append(start_x, min(cfg.bsrvh.kappa_preview_m, s.preview_max_m))
+    problem = Problem(n_var=box.shape[0], n_obj=2, n_ieq_constr=4, xl=box[:, 0], xu=box[:, 1])
     algo = NSGA2(pop_size=s.population, eliminate_duplicates=True)
     algo.setup(problem, termination=("n_gen", s.generations), seed=s.seed, verbose=False)
     points: list = []
@@ -321,19 +345,21 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
         pop = algo.ask()
         X = pop.get("X")
         if gen == 0:  # the start is a candidate (clipped into the box)
-            X[0] = np.clip(np.log10(start_row), box[:, 0], box[:, 1])
+            X[0] = np.clip(start_x, box[:, 0], box[:, 1])
             pop = Population.new("X", X)
-        rows = 10.0 ** X
-        evals = [evaluate_point(cfg, r, s, basin=0.0) for r in rows]
+        rows = 10.0 ** X[:, : len(names)]
+        previews = X[:, -1] if search_preview else np.full(X.shape[0], cfg.bsrvh.kappa_preview_m)
+        evals = [evaluate_point(cfg, r, s, basin=0.0, preview_m=float(pv)) for r, pv in zip(rows, previews)]
         ok = [k for k, e in enumerate(evals) if e.feasible]
-        if ok:
+        if ok:  # the basin runs on the straight line, where the preview is zero: one batch for all rows
             bas = simulated_basin(cfg, rows[ok], s)
             for k, b in zip(ok, bas):
                 evals[k] = ParetoPoint(**{**evals[k].__dict__, "basin_m": float(b)})
         points += evals
         F = np.array([[min(e.accuracy, 1e6), -math.log10(max(e.basin_m, 1e-6))] for e in evals])
         G = np.array([[max(e.violations.get("zeta", 0.0), e.violations.get("equilibrium", 0.0)),
-                       e.violations.get("delay_margin", 0.0), e.violations.get("nominal_paths", 0.0)] for e in evals])
+                       e.violations.get("delay_margin", 0.0), e.violations.get("nominal_paths", 0.0),
+                       e.violations.get("stress", 0.0)] for e in evals])
         Evaluator().eval(StaticProblem(problem, F=F, G=G), pop)
         algo.tell(infills=pop)
         if progress is not None:

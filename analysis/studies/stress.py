@@ -20,10 +20,12 @@ Examples
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.config.feasibility import InfeasiblePathWarning
 from analysis.config.params import Config
 from analysis.config.paths import DEFAULT_DIMENSIONS, Segment, builtin_path, from_profile
 
@@ -99,7 +101,9 @@ def stress_cases(cfg: Config, cases: tuple = CASES) -> StressResult:
             c = cfg.with_overrides({"run": {"v0_m_s": -0.8}})
         else:
             raise ValueError(f"stress case {case!r}: choose from {', '.join(CASES)}")
-        res = simulate(c, path, "bsrvh", initial_state=s0)
+        with warnings.catch_warnings():  # the step is infeasible on purpose (bsrvh path --check says so)
+            warnings.simplefilter("ignore", InfeasiblePathWarning)
+            res = simulate(c, path, "bsrvh", initial_state=s0)
         m = res.metrics
         runs[case] = res
         rows.append(dict(case=case, path=path.name, status=m.status, completion_pct=float(m.completion_pct),

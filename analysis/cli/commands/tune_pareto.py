@@ -37,7 +37,9 @@ def _text(res) -> str:
              f"  {'point':<10}{'accuracy':>9}{'basin [m]':>11}{'proved e_y [m]':>16}{'zeta_min':>9}{'DM [s]':>8}  gains"]
 
     def row(name, p):
-        g = ", ".join(f"{k} {v:.3g}" for k, v in p.gains.items())
+        g = ", ".join(f"{k} {v:.3g}" for k, v in p.gains.items()) + (f", preview {p.preview_m:.3g} m" if p.preview_m else "")
+        if p.stress:
+            g += "; stress: " + ", ".join(f"{k} {v['status']}" for k, v in p.stress.items())
         lines.append(f"  {name:<10}{_fmt(p.accuracy if p.rmse_y_m else None, '9.3g', '        -')}{p.basin_m:11.4g}"
                      f"{_fmt(p.proved_e_y_m, '16.3g', '               -')}{p.zeta_min:9.3f}"
                      f"{_fmt(p.delay_margin_s, '8.3g', '       -')}  {g}"
