@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-__all__ = ["LAWS", "add_config_args", "apply_law", "emit_json", "load_cfg", "prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
+__all__ = ["LAWS", "add_config_args", "apply_law", "law_name", "emit_json", "load_cfg", "prepare_figure_dir", "prepare_figure_file", "write_text_atomic"]
 
 # the output-safety helpers live with the library (the report uses them too); the commands import them from here
 from analysis.outputs import prepare_figure_dir, prepare_figure_file, write_text_atomic  # noqa: E402,F401
@@ -43,6 +43,11 @@ def apply_law(cfg, controller: str | None):
     if key in ("bsrvh-ff", "bs-rvh-ff", "bsrvhff"):
         return cfg if cfg.bsrvh.feedforward else cfg.with_overrides({"bsrvh": {"feedforward": True}})
     return cfg
+
+
+def law_name(cfg) -> str:
+    """``"BS-RVH"`` or ``"bsrvh-ff"``: the law of the configuration, for headings."""
+    return "bsrvh-ff" if cfg.bsrvh.feedforward else "BS-RVH"
 
 
 def load_cfg(args: argparse.Namespace):

@@ -632,9 +632,17 @@ def _casadi(ctx: Context) -> Section:
 
 
 #: Sections in display order.
-DISPLAY = ["configuration", "derivation", "tables", "equilibria", "linearization", "margins", "bounds", "roa", "casadi"]
+def _robust(ctx: Context) -> Section:
+    from analysis.report.robust import robust_section
+
+    return robust_section(ctx)
+
+
+DISPLAY = ["configuration", "derivation", "tables", "equilibria", "linearization", "margins", "bounds", "roa", "robust",
+           "casadi"]
 #: Builders in execution order: everything the N = 3 worker does not feed comes first, so that the
 #: worker's result is waited for as late as possible.
 STEPS = [("configuration", config_section), ("derivation", _derivation), ("tables", _tables),
          ("linearization", _linearization), ("margins", _margins), ("bounds", _bounds), ("roa", _roa),
-         ("equilibria", _equilibria), ("casadi", _casadi)]
+         ("robust", _robust), ("equilibria", _equilibria), ("casadi", _casadi)]
+

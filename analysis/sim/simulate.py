@@ -113,9 +113,9 @@ def preview_curvature(path: ReferencePath, length_m: float) -> np.ndarray:
     --------
     >>> from analysis.config.paths import Segment, from_profile
     >>> p = from_profile("step", [Segment(10.0, 0.0, 0.0), Segment(10.0, 0.1, 0.1)], 0.5)
-    >>> k = preview_curvature(p, 2.0)
-    >>> float(k[0]), round(float(k[18]), 6), float(k[-1])
-    (0.0, 0.05, 0.1)
+    >>> k = preview_curvature(p, 2.0)  # a ramp from s = 9 to 11 m (the samples' trapezoids shift it by ds / 2)
+    >>> [round(float(v), 4) for v in k[17:23]]
+    [0.0, 0.0125, 0.0375, 0.0625, 0.0875, 0.1]
     """
     s, k = path.s, path.kappa
     K = np.concatenate([[0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(s))])

@@ -20,8 +20,9 @@ from analysis.plotting import BODY_COLOURS, _plt, draw_trajectories, savefig
 __all__ = ["fig8_figure", "write_fig8", "write_reproduction_figures"]
 
 FIG_NUMBER = {"straight": 3, "s-curve": 4, "circular": 5, "figure-eight": 6}
-CTRL_COLOURS = {"dse": "tab:red", "curv": "tab:blue", "bsrvh": "tab:green"}
-CTRL_LABEL = {"dse": "DSE", "curv": "CURV", "bsrvh": "BS-RVH"}
+CTRL_COLOURS = {"dse": "tab:red", "curv": "tab:blue", "bsrvh": "tab:green", "bsrvh-ff": "#0072B2",
+                "paper gains, bsrvh": "#E69F00", "embedded N = 3 gains, bsrvh": "#E69F00", "robust, bsrvh-ff": "#0072B2"}
+CTRL_LABEL = {"dse": "DSE", "curv": "CURV", "bsrvh": "BS-RVH", "bsrvh-ff": "bsrvh-ff"}
 
 
 def _label(ctrl: str, res) -> str:
@@ -140,8 +141,11 @@ def _fig7_figure(res):
     return fig
 
 
-def write_reproduction_figures(rep, out_dir: str) -> list:
-    """Write one PNG per (path, N) and the Fig. 7 counterpart into ``out_dir``; returns the file names."""
+def write_reproduction_figures(rep, out_dir: str, prefix: str = "") -> list:
+    """Write one PNG per (path, N) and the Fig. 7 counterpart into ``out_dir``; returns the file names.
+
+    ``rep.runs`` maps ``(controller or label, path, N)`` to a run; ``prefix`` starts every file name. The Fig. 7
+    counterpart is drawn for the ``bsrvh`` run, or with a ``prefix`` for the last run of the figure-eight."""
     os.makedirs(out_dir, exist_ok=True)
     groups: dict = {}
     for (ctrl, path_name, N), res in rep.runs.items():
@@ -149,13 +153,13 @@ def write_reproduction_figures(rep, out_dir: str) -> list:
     written = []
     for (path_name, N), runs in groups.items():
         fig = _panel_figure(runs, path_name, N) if path_name == "figure-eight" else _overlay_figure(runs, path_name, N)
-        name = os.path.join(out_dir, f"fig{FIG_NUMBER.get(path_name, 0)}_trajectories_{path_name}_N{N}.png")
+        name = os.path.join(out_dir, f"{prefix}fig{FIG_NUMBER.get(path_name, 0)}_trajectories_{path_name}_N{N}.png")
         savefig(fig, name)
         written.append(name)
         if path_name == "figure-eight":
             for ctrl, res in runs:
-                if ctrl == "bsrvh":
-                    name = os.path.join(out_dir, f"fig7_bsrvh_figure-eight_N{N}.png")
+                if ctrl == "bsrvh" or (prefix and ctrl == runs[-1][0]):
+                    name = os.path.join(out_dir, f"{prefix}fig7_{ctrl.split()[-1]}_figure-eight_N{N}.png")
                     savefig(_fig7_figure(res), name)
                     written.append(name)
     return written

@@ -32,7 +32,8 @@ Examples
 --------
 >>> from analysis.config.params import load_config
 >>> cfg = load_config()
->>> round(simulated_basin(cfg, gain_vector(cfg)[None, :], ParetoSettings(scan=6, bisect=2))[0], 4) < 0.01
+>>> b = simulated_basin(cfg, gain_vector(cfg)[None, :], ParetoSettings(scan=6, bisect=2))
+>>> bool(0.001 < b[0] < 0.01)  # the paper's gains: millimetres
 True
 """
 
@@ -57,7 +58,8 @@ from analysis.roa.estimate import CONVERGED, classify
 from analysis.studies.paper import paper_row
 from analysis.studies.tune import DEFAULT_BOUNDS
 
-__all__ = ["CURVED", "ParetoPoint", "ParetoResult", "evaluate_point", "pareto_front", "simulated_basin"]
+__all__ = ["CURVED", "LAW_COLOURS", "ParetoPoint", "ParetoResult", "evaluate_point", "pareto_front", "plot_fronts",
+           "simulated_basin"]
 
 #: The paths of the accuracy objective.
 CURVED = ("s-curve", "circular", "figure-eight")
@@ -244,6 +246,8 @@ class ParetoResult:
                     evaluated=len(self.points), feasible=sum(p.feasible for p in self.points),
                     start=self.start.to_dict(), front=[p.to_dict() for p in self.front],
                     chosen={k: p.to_dict() for k, p in self.chosen.items()},
+                    evaluated_points=[[p.basin_m, p.accuracy if math.isfinite(p.accuracy) else None, p.feasible]
+                                      for p in self.points],
                     paper_rmse_y_m={p: paper_row("bsrvh", p, self.cfg.N)["rmse_y_m"] for p in CURVED})
 
     def config(self, name: str) -> Config:
@@ -267,33 +271,49 @@ class ParetoResult:
 
     def plot(self):
         """Accuracy against the simulated basin (log-log): evaluated sets, the front, the start and the chosen."""
-        from matplotlib.figure import Figure
+        return plot_fronts([self.to_dict()])
 
-        fig = Figure(figsize=(7.5, 5.2), layout="constrained")
-        ax = fig.add_subplot()
-        pts = [p for p in self.points if p.feasible and p.basin_m > 0]
+
+#: Okabe-Ito colours per law.
+LAW_COLOURS = {"bsrvh": "#E69F00", "bsrvh-ff": "#0072B2"}
+
+
+def plot_fronts(searches: list):
+    """One figure for one or more searches (``ParetoResult.to_dict()``, e.g. both laws of one N): the feasible
+    sets evaluated, each front, the paper's gains and the chosen points; log-log, grade sampled."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 5.4), layout="constrained")
+    ax = fig.add_subplot()
+    for d in searches:
+        col = LAW_COLOURS.get(d["law"], "k")
+        pts = [(b, a) for b, a, ok in d.get("evaluated_points", []) if ok and b and a]
         if pts:
-            ax.scatter([p.basin_m for p in pts], [p.accuracy for p in pts], s=12, color="#bbbbbb",
-                       label="feasible sets evaluated")
-        fr = sorted(self.front, key=lambda p: p.basin_m)
+            ax.scatter(*zip(*pts), s=8, color=col, alpha=0.18, lw=0)
+        fr = sorted((p["simulated_basin_e_y_m"], p["accuracy"]) for p in d["front"])
         if fr:
-            ax.plot([p.basin_m for p in fr], [p.accuracy for p in fr], "o-", color="#0072B2", ms=5,
-                    label="Pareto front (simulated)")
-        st = self.start
-        if st.basin_m > 0 and math.isfinite(st.accuracy):
-            ax.scatter([st.basin_m], [st.accuracy], marker="*", s=160, color="#D55E00", zorder=5,
-                       label=f"paper's gains{'' if st.feasible else ' (violates a constraint)'}")
-        for name, p in self.chosen.items():
-            ax.annotate(name, (p.basin_m, p.accuracy), textcoords="offset points", xytext=(6, 6), color="#009E73")
-            ax.scatter([p.basin_m], [p.accuracy], marker="D", s=50, color="#009E73", zorder=6)
-        ax.axhline(1.0, color="k", lw=0.8, ls="--", label="paper's RMSE_y (accuracy = 1)")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("simulated e_y basin (m): shifted straight chain, both signs converge")
-        ax.set_ylabel("accuracy: max RMSE_y / paper's, three curved paths")
-        ax.set_title(f"{self.law}, N = {self.cfg.N}: accuracy against basin (grade: sampled)")
-        ax.legend(fontsize=8)
-        return fig
+            ax.plot(*zip(*fr), "o-", color=col, ms=4, lw=1.2,
+                    label=f"{d['law']} front ({d['evaluated']} sets, {d['feasible']} feasible)")
+        for name, p in d["chosen"].items():
+            ax.scatter([p["simulated_basin_e_y_m"]], [p["accuracy"]], marker="D", s=60, color=col,
+                       edgecolor="k", zorder=6)
+            ax.annotate(f"{d['law']} {name}", (p["simulated_basin_e_y_m"], p["accuracy"]),
+                        textcoords="offset points", xytext=(6, -12), fontsize=8)
+    for d in searches:  # the paper's gains under each law: the search's start
+        st = d["start"]
+        if st["simulated_basin_e_y_m"] and st["accuracy"]:
+            ax.scatter([st["simulated_basin_e_y_m"]], [st["accuracy"]], marker="*", s=220, zorder=7,
+                       color=LAW_COLOURS.get(d["law"], "k"), edgecolor="#D55E00", linewidth=1.5,
+                       label=f"the paper's gains, {d['law']}" + ("" if st["feasible"] else " (violate a constraint)"))
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="the paper's RMSE_y (accuracy 1)")
+    ax.axvline(0.25, color="0.4", lw=0.8, ls=":", label="basin target 0.25 m (N = 2)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("simulated e_y basin [m] (shifted straight chain, both signs converge; grade: sampled)")
+    ax.set_ylabel("accuracy: max over the curved paths of RMSE_y / the paper's")
+    ax.set_title(f"N = {searches[0]['trailers']}: accuracy against basin (lower right is better)")
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
 
 
 def _front(points: list) -> list:

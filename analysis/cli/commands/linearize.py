@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
+from analysis.cli.common import add_config_args, law_name, emit_json, load_cfg, prepare_figure_dir
 from analysis.errors import ConfigError
 
 
@@ -73,8 +73,7 @@ def run(args) -> int:
         emit_json(out)
         return 0
     eq = lin.equilibrium
-    law = "bsrvh-ff (curvature feed-forward)" if cfg.bsrvh.feedforward else "BS-RVH"
-    print(f"{law} linearisation, N = {cfg.N}, v0 = {cfg.run.v0_m_s:g} m/s, kappa = {kappa:.5g} 1/m")
+    print(f"{law_name(cfg)} linearisation, N = {cfg.N}, v0 = {cfg.run.v0_m_s:g} m/s, kappa = {kappa:.5g} 1/m")
     print(f"  equilibrium       e_y* = {eq.e_y_m * 1000:.3f} mm, delta* = {math.degrees(eq.delta_rad):.3f} deg, "
           f"psi* = " + ", ".join(f"{math.degrees(p):.3f}" for p in eq.psi_rad) + " deg")
     print(f"  verdict           {verdict.verdict} (max Re = {verdict.max_real_part:.5f} 1/s; Routh "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir
+from analysis.cli.common import add_config_args, law_name, emit_json, load_cfg, prepare_figure_dir
 from analysis.config.methods import ProofSettings, ROASettings
 
 
@@ -102,7 +102,7 @@ def run(args) -> int:
                 + ", ".join(f"psi_{i + 1} {v * 1e3:.3g} mrad" for i, v in enumerate(e["psi_rad"]))
                 + (f", delta {e['delta_rad'] * 1e3:.3g} mrad" if "delta_rad" in e else ""))
 
-    print(f"BS-RVH region of attraction, {args.equilibrium} equilibrium, N = {cfg.N} "
+    print(f"{law_name(cfg)} region of attraction, {args.equilibrium} equilibrium, N = {cfg.N} "
           f"(kappa = {det['kappa_inv_m']:.5g} 1/m)")
     print(f"  equilibrium x*       {', '.join(f'{n} = {v:.5g}' for n, v in zip(det['state_order'], det['x_eq']))}")
     print(f"  Lyapunov level c     {d['lyapunov_level']:.4g} (saturation-free {det['lyapunov_level_saturation_free']:.4g};"

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 
 from analysis.cli.commands.tune_pareto import add_arguments, run_pareto
-from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file, write_text_atomic
+from analysis.cli.common import add_config_args, law_name, emit_json, load_cfg, prepare_figure_file, write_text_atomic
 from analysis.config.methods import TuneSettings
 from analysis.errors import ConfigError
 
@@ -85,7 +85,7 @@ def _text(res) -> str:
     from analysis.model.gains import gain_names
 
     names = gain_names(res.cfg.N)
-    lines = [f"BS-RVH gain search, N = {res.cfg.N}, v0 = {res.cfg.run.v0_m_s} m/s: seed {res.settings['seed']}, "
+    lines = [f"{law_name(res.cfg)} gain search, N = {res.cfg.N}, v0 = {res.cfg.run.v0_m_s} m/s: seed {res.settings['seed']}, "
              f"budget {res.settings['budget']}, {res.filter_stats['passed']}/{res.filter_stats['drawn']} draws passed "
              f"the linear filter (sigma = {res.settings['sigma']} 1/s), wall time {res.wall_time_s:.1f} s"]
     for title, g, met, lin, mar in (
