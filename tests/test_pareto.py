@@ -110,3 +110,46 @@ def test_stress_cases_of_the_paper_gains_jackknife():
     r = stress_cases(load_config(), cases=("curvature step", "offset 0.1 m"))
     assert [row["status"] for row in r.rows] == ["jackknife", "jackknife"]
     assert json.dumps(r.to_dict())
+
+
+def _cli(capsys, *argv):
+    from analysis.cli import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--population", "2"], "pareto.population"),
+    (["--generations", "0"], "pareto.generations"),
+    (["--prove", "-1"], "pareto.prove"),
+    (["--controller", "dse"], "--controller"),
+])
+def test_pareto_cli_rejects_bad_options_in_one_line(capsys, argv, needle):
+    code, out, err = _cli(capsys, "tune", "--objective", "pareto", "--no-progress", *argv)
+    assert code == 2 and out == "" and len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_pareto_cli_writes_front_and_tomls(capsys, tmp_path):
+    d = tmp_path / "front"
+    code, out, err = _cli(capsys, "tune", "--objective", "pareto", "--controller", "bsrvh-ff", "--population", "4",
+                          "--generations", "1", "--prove", "0", "--no-stress", "--no-progress", "--out-dir", str(d))
+    assert code == 0, err
+    assert "bsrvh-ff Pareto search, N = 2: 4 sets evaluated" in out
+    front = json.loads((d / "front.json").read_text())
+    assert front["law"] == "bsrvh-ff" and front["start"]["violations"]["zeta"] > 0
+    assert (d / "front.png").read_bytes()[:4] == b"\x89PNG"
+    for name in front["chosen"]:
+        assert load_config(str(d / f"{name}.toml")).bsrvh.feedforward
+
+
+def test_controller_flag_selects_the_law_everywhere(capsys):
+    code, out, _ = _cli(capsys, "linearize", "--controller", "bsrvh-ff", "--equilibrium", "curvature", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["law"] == "bsrvh-ff" and abs(d["equilibrium"]["e_y_m"]) < 1e-12
+    code, out, _ = _cli(capsys, "linearize", "--equilibrium", "curvature", "--json")
+    d = json.loads(out)
+    assert d["law"] == "bsrvh" and d["equilibrium"]["e_y_m"] < -0.02
+    code, out, _ = _cli(capsys, "config", "--dump", "--controller", "bsrvh-ff")
+    assert "feedforward = true" in out

@@ -238,6 +238,33 @@ def _casadi(ctx: Context) -> Finding | None:
                    dict(jacobian_max_abs_diff=j, observed_order=o), "CasADi section")
 
 
+def _robust(ctx: Context) -> list:
+    """(Ours) the feed-forward variant with the shipped gains against the paper's targets (one finding per N)."""
+    out = []
+    for key, designs in sorted((k, v) for k, v in ctx.results.get("robust", {}).items() if k.endswith("_designs")):
+        n = int(key[1])
+        base, rob = designs
+        from analysis.studies.paper import paper_row
+
+        acc = max(rob["rmse_y_m"][p] / paper_row("bsrvh", p, n)["rmse_y_m"] for p in CURVED)
+        target = 0.25 if n == 2 else 0.1
+        done = {c["case"]: c["status"] == "completed" for c in rob["stress"]}
+        ok = acc <= 1.0 and rob["basin_e_y_m"] >= target
+        verdict = "holds" if ok and (n != 2 or (rob["proof"]["e_y_m"] >= 0.05 and done.get("curvature step")
+                                              and done.get("offset 0.25 m"))) else ("partly" if ok else "does not hold")
+        out.append(Finding(
+            f"(Ours) with curvature feed-forward (bsrvh-ff) and gains from the Pareto front, N = {n} matches the "
+            f"paper's accuracy with a basin of at least {target:g} m" + (" and a proved 5 cm" if n == 2 else "") + ".",
+            verdict,
+            f"max RMSE_y / paper {acc:.3f}; simulated e_y basin {rob['basin_e_y_m'] * 1e3:.0f} mm (paper gains "
+            f"{base['basin_e_y_m'] * 1e3:.2f} mm); proved e_y {rob['proof']['e_y_m'] * 1e3:.3g} mm "
+            f"({rob['proof']['grade']}); stress cases completed: "
+            f"{', '.join(c for c, v in done.items() if v) or 'none'}.",
+            dict(accuracy=acc, basin_e_y_m=rob["basin_e_y_m"], proved_e_y_m=rob["proof"]["e_y_m"], stress=done),
+            "Robust variant section"))
+    return out
+
+
 def findings_section(ctx: Context) -> Section:
     """Build the findings from ``ctx.results`` (the evidence named in each row)."""
     sec = Section("findings", "Findings: where the paper's claims hold and where they do not")
@@ -248,6 +275,7 @@ def findings_section(ctx: Context) -> Section:
     items += [f for f in (_n3(ctx), _eq23(ctx), _chatter(ctx)) if f is not None]
     items += _offset(ctx)
     items += [f for f in (_roa(ctx), _casadi(ctx)) if f is not None]
+    items += _robust(ctx)
     sec.text("Each verdict is computed from the result objects of the sections above; the evidence column quotes "
              "them. docs/findings.md discusses them.")
     sec.table(["claim", "verdict", "evidence", "from"], [[f["claim"], f["verdict"], f["evidence"], f["source"]]

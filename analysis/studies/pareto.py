@@ -21,7 +21,10 @@ Method (docs/robust.md has the measurements):
    population. Sets that fail the linear constraints are not simulated.
 5. **Proofs.** The proved e_y extent (interval arithmetic, :func:`analysis.roa.interval.certify.certify`,
    model ``ct``, straight line) is the third objective, but at 20 s a set it is computed for ``prove``
-   front points only, spread along the front, and for the start.
+   front points only, spread along the front points at the paper's accuracy or better, for the widest point
+   and for the start.
+6. **Choice.** ``robust``: among the front points at the paper's accuracy or better, the largest proved e_y
+   extent (the widest simulated basin when nothing was proved); ``widest``: the widest basin of the front.
 
 The nominal paths run with the configuration's reference rule. With the paper's nearest-sample rule the
 reference heading steps by kappa ds, and Eq. (28) binds on 40-70 % of the steps at the paper's gains and on
@@ -63,6 +66,9 @@ __all__ = ["CURVED", "LAW_COLOURS", "ParetoPoint", "ParetoResult", "evaluate_poi
 
 #: The paths of the accuracy objective.
 CURVED = ("s-curve", "circular", "figure-eight")
+#: Nominal-path violation of a set that fails the linear constraints and is not simulated (the worst simulated
+#: set scores at most 3 x (1 + 100 + 1 + 1)).
+NOT_SIMULATED = 1000.0
 #: The paper's circle (1/m), the second linearisation of the damping constraint.
 KAPPA_CIRCLE = 1.0 / 15.5
 
@@ -203,7 +209,14 @@ def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None
     zeta, dm, viol = _linear(c, s.zeta_min)
     viol.update(zeta=s.zeta_min - zeta, delay_margin=s.delay_margin_min_s - (dm if dm is not None else -1.0))
     rmse, rl = {}, {}
-    if force or all(v <= 0 for v in viol.values()):
+    linear_ok = all(v <= 0 for v in viol.values())
+    if not (force or linear_ok):
+        # not simulated: counted as failing every nominal and stress run, so that NSGA-II's summed constraint
+        # violation ranks a linear failure behind any simulated set (it was 0 and pulled the search away from them)
+        viol["nominal_paths"] = NOT_SIMULATED
+        if s.stress:
+            viol["stress"] = 2.0
+    if force or linear_ok:
         dmax = math.radians(c.limits.delta_max_deg)
         bad = 0.0
         for p in CURVED:
@@ -215,7 +228,7 @@ def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None
             bad += float(np.max(m.saturation_residual_max) > 0.0)
         viol["nominal_paths"] = bad
     stress = {}
-    if s.stress and (force or all(v <= 0 for v in viol.values())):
+    if s.stress and (force or all(v <= 0 for v in viol.values())):  # nominal runs passed (or forced)
         for r in stress_cases(c, cases=("curvature step", "offset 0.25 m")).rows:
             stress[r["case"]] = dict(status=r["status"], completion_pct=r["completion_pct"], rmse_y_m=r["rmse_y_m"])
         viol["stress"] = float(sum(v["status"] != "completed" for v in stress.values()))
@@ -265,6 +278,10 @@ class ParetoResult:
                 f"# accuracy {p.accuracy:.3g} x the paper's RMSE_y, simulated e_y basin {p.basin_m:.3g} m, "
                 f"min damping {p.zeta_min:.3f}, delay margin {p.delay_margin_s or float('nan'):.3g} s"
                 + (f", proved e_y {p.proved_e_y_m:.3g} m" if p.proved_e_y_m else ""),
+                f"# constraints: damping >= {self.settings.zeta_min:g}, delay margin >= "
+                f"{self.settings.delay_margin_min_s:g} s, nominal paths clean, stress cases "
+                f"{'required' if self.settings.stress else 'not required'}; reference rule: "
+                f"{'interpolated' if self.cfg.run.interpolate_reference else 'nearest sample (the paper)'}",
                 f"# curvature preview {p.preview_m:.3g} m; stress: "
                 + (", ".join(f"{k} {v['status']}" for k, v in p.stress.items()) or "not run"), ""]
         return "\n".join(head) + self.config(name).to_toml()
@@ -386,21 +403,24 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
             progress(gen + 1, s.generations, sum(p.feasible for p in points))
     start = evaluate_point(cfg, start_row, s, force=True)  # simulated even when it violates a constraint
     front = sorted(_front(points), key=lambda p: p.basin_m)
-    chosen = {}
+    # proofs (the third objective, 20 s a set): spread over the front points at the paper's accuracy or better
+    # (over the whole front if there are none), and the widest point
     accurate = [p for p in front if p.accuracy <= 1.0]
-    if accurate:
-        chosen["robust"] = max(accurate, key=lambda p: p.basin_m)
+    pool = accurate or front
+    picks: list = []
+    if s.prove and pool:
+        idx = np.unique(np.round(np.linspace(0, len(pool) - 1, min(s.prove, len(pool)))).astype(int))
+        picks = [pool[k] for k in idx[::-1]]  # widest basins first
+        if not any(front[-1] is q for q in picks):
+            picks.append(front[-1])
+    proved = {id(p): _prove(cfg, p, s.proof_budget_s) for p in picks}
+    front = [proved.get(id(p), p) for p in front]
+    accurate = [p for p in front if p.accuracy <= 1.0]
+    chosen = {}
+    if accurate:  # the largest proved extent, else (no proofs) the widest simulated basin
+        chosen["robust"] = max(accurate, key=lambda p: (p.proved_e_y_m or 0.0, p.basin_m))
     if front:
         chosen["widest"] = front[-1]
-    # proofs for the start, the chosen and a spread of the front
-    picks: list = []
-    for p in [*chosen.values(), *front[:: max(1, len(front) // max(s.prove, 1))]]:
-        if not any(p is q for q in picks):
-            picks.append(p)
-    picks = picks[: s.prove]
-    proved = {id(p): _prove(cfg, p, s.proof_budget_s) for p in picks} if s.prove else {}
-    front = [proved.get(id(p), p) for p in front]
-    chosen = {k: proved.get(id(p), p) for k, p in chosen.items()}
     if s.prove:
         start = _prove(cfg, start, s.proof_budget_s)
     law = "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh"

@@ -1,9 +1,9 @@
 """Gain sweeps: batched BS-RVH simulations on every built-in path, in parallel on a Dask cluster.
 
 A *gain set* is one row of controller parameters (for BS-RVH ``[K_ct (1/s), K_soft (m/s),
-K_head (1/s), K_psi1..K_psiN (1/s)]``, :func:`analysis.model.controllers.bsrvh.pack_bsrvh`). A sweep
-runs every gain set on every path with :func:`analysis.sim.simulate.simulate_batch` and returns the
-per-path metrics as arrays. The rows are split into chunks; each chunk is one Dask task, so the
+K_head (1/s), K_psi1..K_psiN (1/s)]``, :func:`analysis.model.gains.gain_vector`; the law is the
+configuration's). A sweep runs every gain set on every path with :func:`analysis.sim.simulate.simulate_batch`
+and returns the per-path metrics as arrays. The rows are split into chunks; each chunk is one Dask task, so the
 same call runs on a local cluster (the default of ``bsrvh tune``), on an existing multi-machine
 cluster (``--dask tcp://host:8786``) or in-process (``client=None``). Results are placed by row
 index, so they never depend on which worker finished first.
@@ -39,7 +39,7 @@ from analysis.config.params import Config
 
 from analysis.errors import ConfigError
 from analysis.config.paths import BUILTIN_PATHS, ReferencePath, builtin_path
-from analysis.model.gains import gain_names, gains_to_overrides  # re-exported: the one gain-name map
+from analysis.model.gains import gain_names, gain_vector, gains_to_overrides  # re-exported: the one gain-name map
 
 __all__ = ["GainEvaluation", "dask_client", "evaluate_gains", "gain_grid", "gain_names", "gains_to_overrides", "sweep",
            "sweep_grid"]
@@ -66,10 +66,8 @@ def gain_grid(cfg: Config, **axes: Sequence[float]) -> np.ndarray:
     numpy.ndarray, shape (B, N + 3)
         The last named axis varies fastest.
     """
-    from analysis.model.controllers.bsrvh import pack_bsrvh
-
     names = gain_names(cfg.N)
-    base = pack_bsrvh(cfg)
+    base = gain_vector(cfg)  # gain rows only: the law (bsrvh.feedforward) is the configuration's
     for k, vals in axes.items():
         if k not in names:
             raise ConfigError(f"gain axis {k!r}: unknown; choose from {', '.join(names)}")

@@ -21,6 +21,8 @@ def add_arguments(p) -> None:
     p.add_argument("--generations", type=int, metavar="G", help=f"pareto: NSGA-II generations (default {d.generations})")
     p.add_argument("--prove", type=int, metavar="K",
                    help=f"pareto: front points given an interval proof, {d.proof_budget_s:g} s each (default {d.prove})")
+    p.add_argument("--no-stress", action="store_true",
+                   help="pareto: drop the stress constraint (curvature-step circle and 0.25 m start must complete)")
     p.add_argument("--out-dir", metavar="DIR", help="pareto: write front.json, front.png and a TOML per chosen point")
 
 
@@ -62,7 +64,8 @@ def run_pareto(args) -> int:
     from analysis.studies.pareto import pareto_front
 
     s = ParetoSettings(**{k: v for k, v in dict(population=args.population, generations=args.generations,
-                                                 seed=args.seed, prove=args.prove).items() if v is not None})
+                                                 seed=args.seed, prove=args.prove).items() if v is not None},
+                       stress=not args.no_stress)
     out = args.out_dir
     prepare_figure_dir(out, "--out-dir")
     cfg = load_cfg(args)
