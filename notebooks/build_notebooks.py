@@ -198,15 +198,16 @@ cfg = load_config()
 res = estimate_roa(cfg, "straight", grid=9, samples=40, starts=4, verify_samples=2000, progress=False)
 d = res.to_dict()
 print("Lyapunov level c:", d["lyapunov_level"])
-print("certified extent:", d["certified_axis_extent"])
+print("estimate extent (optimised, not proved):", d["estimate_axis_extent"])
 print("simulated extent:", d["simulated_axis_extent"])
 print("sampled:", d["sampled"], "failures inside the estimate:", d["inside_estimate_failures"])
 assert d["inside_estimate_failures"] == 0"""),
     ("md", "Slices of the simulated basin (green converged, red jackknifed) with the estimate drawn over it:"),
     ("code", """figs = res.plot(None)
 plt.show()"""),
-    ("md", """How conservative is the certificate? Simulated over certified extent, per axis
-(e_y, e_theta, psi_2, psi_1):"""),
+    ("md", """How conservative is the estimate? Simulated over estimated extent, per axis
+(e_y, e_theta, psi_2, psi_1). The estimate is optimised and sampled, not proved; `bsrvh roa --method interval`
+proves a region (docs/roa_proof.md):"""),
     ("code", """print([round(c, 1) if c is not None else None for c in d["details"]["conservatism"]])"""),
 ]
 

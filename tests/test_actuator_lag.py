@@ -84,4 +84,4 @@ def test_roa_sees_the_steering_state():
     res = estimate_roa(lag_cfg(), grid=5, samples=20, verify_samples=2000, starts=4, progress=False)
     d = res.to_dict()
     assert d["details"]["state_order"][-1] == "delta"
-    assert "delta_rad" in d["certified_axis_extent"] and math.isfinite(d["lyapunov_level"])
+    assert "delta_rad" in d["estimate_axis_extent"] and math.isfinite(d["lyapunov_level"])

@@ -58,7 +58,7 @@ def test_estimate_roa_consistent(eq):
     r = estimate_roa(load_config(), eq, grid=9, samples=120, progress=False)
     d = r.to_dict()
     assert d["inside_estimate_failures"] == 0
-    cert, sim = d["certified_axis_extent"], d["simulated_axis_extent"]
+    cert, sim = d["estimate_axis_extent"], d["simulated_axis_extent"]
     assert cert["e_y_m"] <= sim["e_y_m"] and cert["e_theta_rad"] <= sim["e_theta_rad"]
     assert all(c <= s for c, s in zip(cert["psi_rad"], sim["psi_rad"]))
     assert sum(d["sampled"][k] for k in ("converged", "jackknifed", "timeout")) == d["sampled"]["n"]

@@ -202,7 +202,7 @@ def _roa(ctx: Context) -> Finding | None:
     parts, fails = [], 0
     for (n, eq), r in sorted(res.items()):
         d = r.to_dict()
-        parts.append(f"N = {n} {eq}: e_y Lyapunov estimate {d['certified_axis_extent']['e_y_m'] * 1e3:.2g} mm, simulated "
+        parts.append(f"N = {n} {eq}: e_y Lyapunov estimate {d['estimate_axis_extent']['e_y_m'] * 1e3:.2g} mm, simulated "
                      f"{d['simulated_axis_extent']['e_y_m'] * 1e3:.2g} mm")
         fails += d["inside_estimate_failures"]
     proofs = ctx.results.get("roa_proofs") or {}
@@ -256,7 +256,7 @@ def _robust(ctx: Context) -> list:
             f"(Ours) with curvature feed-forward (bsrvh-ff) and gains from the Pareto front, N = {n} matches the "
             f"paper's accuracy with a basin of at least {target:g} m" + (" and a proved 5 cm" if n == 2 else "") + ".",
             verdict,
-            f"max RMSE_y / paper {acc:.3f}; simulated e_y basin {rob['basin_e_y_m'] * 1e3:.0f} mm (paper gains "
+            f"max RMSE_y / paper {acc:.3f}; simulated e_y basin {rob['basin_e_y_m'] * 1e3:.0f} mm ({base['label']}: "
             f"{base['basin_e_y_m'] * 1e3:.2f} mm); proved e_y {rob['proof']['e_y_m'] * 1e3:.3g} mm "
             f"({rob['proof']['grade']}); stress cases completed: "
             f"{', '.join(c for c, v in done.items() if v) or 'none'}.",

@@ -515,7 +515,7 @@ def _roa(ctx: Context) -> Section:
     rows, data = [], {}
     for (n, eq), r in sorted(res.items()):
         d = r.to_dict()
-        c, s = d["certified_axis_extent"], d["simulated_axis_extent"]
+        c, s = d["estimate_axis_extent"], d["simulated_axis_extent"]
         smp = d["sampled"]
         rows.append([n, eq, fmt(d["lyapunov_level"], 3), f"{c['e_y_m'] * 1e3:.3g} / {s['e_y_m'] * 1e3:.3g}",
                      f"{c['e_theta_rad'] * 1e3:.3g} / {s['e_theta_rad'] * 1e3:.3g}",

@@ -374,7 +374,7 @@ class ROAResult:
         ly = self.lyap
         return dict(
             lyapunov_level=float(ly.level),
-            certified_axis_extent=self._extent(cert),
+            estimate_axis_extent=self._extent(cert),
             simulated_axis_extent=self._extent(self.simulated_extent),
             sampled=dict(n=int(self.classes.size), converged=int(np.sum(self.classes == CONVERGED)),
                          jackknifed=int(np.sum(self.classes == JACKKNIFED)),
@@ -384,7 +384,7 @@ class ROAResult:
                 equilibrium=self.equilibrium, trailers=self.N, kappa_inv_m=ly.kappa,
                 state_order=self.names, x_eq=ly.x_eq.tolist(), eigenvalues=[str(e) for e in np.linalg.eigvals(ly.A)],
                 P=ly.P.tolist(), lyapunov_level_saturation_free=float(ly.level_free),
-                certified_axis_extent_saturation_free=self._extent(ly.axis_extent(ly.level_free)),
+                estimate_axis_extent_saturation_free=self._extent(ly.axis_extent(ly.level_free)),
                 level_nlp=float(ly.level_nlp), level_jackknife_box=float(ly.level_box),
                 level_saturation_boundary_nlp=float(ly.level_free_nlp), nlp_starts=ly.nlp_starts,
                 nlp_feasible=ly.nlp_feasible, verification_samples=ly.samples,

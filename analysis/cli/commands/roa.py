@@ -108,7 +108,7 @@ def run(args) -> int:
     print(f"  Lyapunov level c     {d['lyapunov_level']:.4g} (saturation-free {det['lyapunov_level_saturation_free']:.4g};"
           f" NLP {det['level_nlp']:.4g}, {det['verification_samples']} samples, "
           f"{det['verification_violations']} violations)")
-    print(f"  estimate extent      {fmt(d['certified_axis_extent'])}  (grade: optimised + sampled, not proved)")
+    print(f"  estimate extent      {fmt(d['estimate_axis_extent'])}  (grade: optimised + sampled, not proved)")
     print(f"  simulated extent     {fmt(d['simulated_axis_extent'])}")
     s = d["sampled"]
     print(f"  sampled              {s['n']}: {s['converged']} converged, {s['jackknifed']} jackknifed, "
@@ -149,7 +149,7 @@ def interval_json(estimate: dict, cert) -> dict:
     return {
         "certified": c,
         "estimate": {"grade": "optimised", "model": "ct", "level": estimate["lyapunov_level"],
-                     "extents": estimate["certified_axis_extent"], "note": "IPOPT multi-start level checked by "
+                     "extents": estimate["estimate_axis_extent"], "note": "IPOPT multi-start level checked by "
                      "dense sampling; not proved (V with Q = I)"},
         "simulated_axis_extent": sim,
         "proved_over_simulated": ratio,
