@@ -1,5 +1,6 @@
-"""Shipped results: the robust ``bsrvh-ff`` gains (``robust_n2.toml``, ``robust_n3.toml``) and the Pareto fronts they
-were chosen from (``pareto_<law>_n<N>.json``, the ``to_dict()`` of :class:`analysis.studies.pareto.ParetoResult`).
+"""Shipped results: the robust ``bsrvh-ff`` gains (``robust_n2.toml``, ``robust_n3.toml``), the Pareto fronts they
+were chosen from (``pareto_<law>_n<N>.json``, the ``to_dict()`` of :class:`analysis.studies.pareto.ParetoResult`)
+and the start of the N = 3 search (``seed_n3.toml``; docs/robust.md says why).
 
 Examples
 --------

@@ -245,9 +245,10 @@ def _robust(ctx: Context) -> list:
         n = int(key[1])
         base, rob = designs
         from analysis.studies.paper import paper_row
+        from analysis.studies.pareto import BASIN_TARGET_M
 
         acc = max(rob["rmse_y_m"][p] / paper_row("bsrvh", p, n)["rmse_y_m"] for p in CURVED)
-        target = 0.25 if n == 2 else 0.1
+        target = BASIN_TARGET_M[n]
         done = {c["case"]: c["status"] == "completed" for c in rob["stress"]}
         ok = acc <= 1.0 and rob["basin_e_y_m"] >= target
         verdict = "holds" if ok and (n != 2 or (rob["proof"]["e_y_m"] >= 0.05 and done.get("curvature step")

@@ -93,8 +93,9 @@ def robust_section(ctx: Context) -> Section:
         if searches:
             sec.figure(ctx.fig(plot_fronts(searches), f"robust_front_N{n}.png"),
                        f"N = {n}: accuracy against the simulated e_y basin of every feasible gain set evaluated "
-                       "(faint), the Pareto front of each law, the chosen points (diamonds) and the paper's gains "
-                       "(star). Lower right is better; the dashed line is the paper's accuracy.")
+                       "(faint), the Pareto front of each law, the chosen points (diamonds) and each search's start "
+                       "(star: the configuration's gains, or the seed of analysis/data/seed_n3.toml). Lower right "
+                       "is better; the dashed line is the paper's accuracy.")
             data[f"N{n}_searches"] = [{k: v for k, v in d.items() if k != "evaluated_points"} for d in searches]
         if not os.path.isfile(robust_config_path(n)):
             sec.text(f"N = {n}: no robust gains are shipped (docs/robust.md says why).")

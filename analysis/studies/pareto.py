@@ -291,6 +291,8 @@ class ParetoResult:
         return plot_fronts([self.to_dict()])
 
 
+#: The simulated-basin targets of the robust design (m), by N (docs/robust.md).
+BASIN_TARGET_M = {2: 0.25, 3: 0.1}
 #: Okabe-Ito colours per law.
 LAW_COLOURS = {"bsrvh": "#E69F00", "bsrvh-ff": "#0072B2"}
 
@@ -316,14 +318,17 @@ def plot_fronts(searches: list):
                        edgecolor="k", zorder=6)
             ax.annotate(f"{d['law']} {name}", (p["simulated_basin_e_y_m"], p["accuracy"]),
                         textcoords="offset points", xytext=(6, -12), fontsize=8)
-    for d in searches:  # the paper's gains under each law: the search's start
+    for d in searches:  # each search's start: the configuration's gains under that law
         st = d["start"]
         if st["simulated_basin_e_y_m"] and st["accuracy"]:
             ax.scatter([st["simulated_basin_e_y_m"]], [st["accuracy"]], marker="*", s=220, zorder=7,
                        color=LAW_COLOURS.get(d["law"], "k"), edgecolor="#D55E00", linewidth=1.5,
-                       label=f"the paper's gains, {d['law']}" + ("" if st["feasible"] else " (violate a constraint)"))
+                       label=f"start of the {d['law']} search" + ("" if st["feasible"] else " (violates a constraint)"))
     ax.axhline(1.0, color="k", lw=0.8, ls="--", label="the paper's RMSE_y (accuracy 1)")
-    ax.axvline(0.25, color="0.4", lw=0.8, ls=":", label="basin target 0.25 m (N = 2)")
+    n = searches[0]["trailers"]
+    target = BASIN_TARGET_M.get(n)
+    if target is not None:
+        ax.axvline(target, color="0.4", lw=0.8, ls=":", label=f"basin target {target:g} m (N = {n})")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("simulated e_y basin [m] (shifted straight chain, both signs converge; grade: sampled)")
