@@ -134,7 +134,8 @@ def test_pareto_cli_rejects_bad_options_in_one_line(capsys, argv, needle):
 def test_pareto_cli_writes_front_and_tomls(capsys, tmp_path):
     d = tmp_path / "front"
     code, out, err = _cli(capsys, "tune", "--objective", "pareto", "--controller", "bsrvh-ff", "--population", "4",
-                          "--generations", "1", "--prove", "0", "--no-stress", "--no-progress", "--out-dir", str(d))
+                          "--generations", "1", "--prove", "0", "--no-stress", "--no-progress", "--dask", "off",
+                          "--out-dir", str(d))
     assert code == 0, err
     assert "bsrvh-ff Pareto search, N = 2: 4 sets evaluated" in out
     front = json.loads((d / "front.json").read_text())
@@ -153,3 +154,17 @@ def test_controller_flag_selects_the_law_everywhere(capsys):
     assert d["law"] == "bsrvh" and d["equilibrium"]["e_y_m"] < -0.02
     code, out, _ = _cli(capsys, "config", "--dump", "--controller", "bsrvh-ff")
     assert "feedforward = true" in out
+
+
+def test_front_does_not_depend_on_the_cluster():
+    """The candidates evaluated on a Dask worker give the same points as in-process (placed by candidate)."""
+    from distributed import Client, LocalCluster
+
+    cfg = load_config().with_overrides({"bsrvh": {"feedforward": True}})
+    s = ParetoSettings(population=4, generations=1, prove=0, stress=False, seed=3)
+    local = pareto_front(cfg, s)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        remote = pareto_front(cfg, s, client=client)
+    key = lambda r: [(p.gains, p.feasible, p.accuracy, p.basin_m) for p in r.points]  # noqa: E731
+    assert key(local) == key(remote)

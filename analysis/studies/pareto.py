@@ -360,9 +360,19 @@ def _prove(cfg: Config, p: ParetoPoint, budget_s: float) -> ParetoPoint:
     return replace(p, proved_e_y_m=float(e), proof_grade=cert.grade)
 
 
+def _evaluate_task(cfg: Config, row: np.ndarray, settings: ParetoSettings, preview_m: float) -> ParetoPoint:
+    """One candidate on a Dask worker (the basin is bisected afterwards, in one batch)."""
+    return evaluate_point(cfg, row, settings, basin=0.0, preview_m=preview_m)
+
+
 def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
-                 progress: Callable[[int, int, int], None] | None = None) -> ParetoResult:
-    """NSGA-II over the log-gains of ``cfg``'s law (module docstring); ``progress(gen, generations, n_feasible)``."""
+                 progress: Callable[[int, int, int], None] | None = None, client=None) -> ParetoResult:
+    """NSGA-II over the log-gains of ``cfg``'s law (module docstring); ``progress(gen, generations, n_feasible)``.
+
+    ``client`` (a :class:`distributed.Client`) evaluates the candidates of a generation in parallel, one task
+    each; results are placed by candidate, so the front does not depend on the cluster. The basin batch and
+    the proofs run in this process.
+    """
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.evaluator import Evaluator
     from pymoo.core.population import Population
@@ -391,7 +401,12 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
             pop = Population.new("X", X)
         rows = 10.0 ** X[:, : len(names)]
         previews = X[:, -1] if search_preview else np.full(X.shape[0], cfg.bsrvh.kappa_preview_m)
-        evals = [evaluate_point(cfg, r, s, basin=0.0, preview_m=float(pv)) for r, pv in zip(rows, previews)]
+        if client is None:
+            evals = [_evaluate_task(cfg, r, s, float(pv)) for r, pv in zip(rows, previews)]
+        else:
+            n = rows.shape[0]
+            evals = client.gather(client.map(_evaluate_task, [cfg] * n, list(rows), [s] * n,
+                                             [float(pv) for pv in previews], pure=False))
         ok = [k for k, e in enumerate(evals) if e.feasible]
         if ok:  # the basin runs on the straight line, where the preview is zero: one batch for all rows
             bas = simulated_basin(cfg, rows[ok], s)

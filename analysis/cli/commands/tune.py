@@ -113,11 +113,11 @@ def _text(res) -> str:
 def run(args) -> int:
     from analysis.studies.tune import tune_on_cluster
 
-    if args.objective == "pareto":
-        return run_pareto(args)
     TuneSettings.with_overrides(budget=args.budget, seed=args.seed, sigma=args.sigma)  # bad values: exit 2 now
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be at least 1")
+    if args.objective == "pareto":
+        return run_pareto(args)
     if args.out:
         _check_out(args.out, args.config, args.force)
     prepare_figure_file(args.plot)

@@ -1,5 +1,8 @@
 """``bsrvh tune --objective pareto``: NSGA-II gains on the front of accuracy against basin (:mod:`analysis.studies.pareto`).
 
+The candidates of a generation are evaluated on a local Dask cluster of ``--workers`` processes by default, on a
+running scheduler with ``--dask tcp://host:8786``, or in this process with ``--dask off``.
+
 Writes, into ``--out-dir DIR`` when given: ``front.json`` (every front point, the start and the chosen points),
 one ``<point>.toml`` per chosen point (a full configuration for ``--config``) and ``front.png``.
 """
@@ -74,7 +77,12 @@ def run_pareto(args) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=s.generations, desc="NSGA-II generations", unit="gen", file=sys.stderr, leave=False)
-    res = pareto_front(cfg, s, progress=(lambda g, n, f: bar.update(1)) if bar is not None else None)
+    from analysis.studies.sweep import dask_client
+
+    # processes: each worker evaluates whole candidates (CasADi and the recorded simulator), not numba batches
+    with dask_client(args.dask, n_workers=args.workers, processes=True) as client:
+        res = pareto_front(cfg, s, progress=(lambda g, n, f: bar.update(1)) if bar is not None else None,
+                           client=client)
     if bar is not None:
         bar.close()
     if out is not None:
