@@ -102,7 +102,10 @@ def robust_section(ctx: Context) -> Section:
             continue
         robust = load_config(robust_config_path(n))
         proved = ctx.results.get("roa_proofs", {}).get((n, "straight"))  # the ROA section's proof of the paper gains
-        base = "paper gains, bsrvh" if n == 2 else "embedded N = 3 gains, bsrvh"
+        if ctx.cfgs[n] == load_config(None, n):
+            base = "paper gains, bsrvh" if n == 2 else "embedded N = 3 gains, bsrvh"
+        else:  # a --config of the user's: name it as what it is
+            base = f"configured gains, {'bsrvh-ff' if ctx.cfgs[n].bsrvh.feedforward else 'bsrvh'}"
         designs = [_design(ctx, base, ctx.cfgs[n], proved), _design(ctx, "robust, bsrvh-ff", robust)]
         rows = []
         for d in designs:

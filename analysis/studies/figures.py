@@ -41,7 +41,7 @@ def _overlay_figure(runs: list, path_name: str, N: int):
     a_e = fig.add_subplot(gs[0, 1])
     a_p = fig.add_subplot(gs[1, 1], sharex=a_e)
     for ctrl, res in runs:
-        c = CTRL_COLOURS.get(ctrl, "k")
+        c = CTRL_COLOURS.get(ctrl, "#009E73" if ctrl.startswith("configured") else "k")
         pos = res.pos[:, N]
         ax.plot(pos[:, 0], pos[:, 1], color=c, lw=1.3, label=_label(ctrl, res), zorder=2)
         if res.metrics.jackknife:
