@@ -39,7 +39,8 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
 
     ctx.progress(f"robust: {label}")
     out: dict = {"label": label, "law": "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh",
-                 "kappa_preview_m": cfg.bsrvh.kappa_preview_m}
+                 "kappa_preview_m": cfg.bsrvh.kappa_preview_m,
+                 "reference_rule": "interpolated" if cfg.run.interpolate_reference else "nearest sample"}
     zetas = []
     for k in (0.0, KAPPA_CIRCLE):
         lin = linearize(cfg, kappa=k)
@@ -66,7 +67,9 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
 
 
 def _mm(x: float) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x * 1e3:.3g}"
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x * 1e3:.3g}" if abs(x) < 1.0 else f"{x * 1e3:.0f}"
 
 
 def robust_section(ctx: Context) -> Section:
@@ -113,10 +116,11 @@ def robust_section(ctx: Context) -> Section:
             rows.append([d["label"], fmt(acc, 3), " / ".join(_mm(d["rmse_y_m"][p]) for p in CURVED),
                          fmt(d["zeta_min"], 3), fmt(d["delay_margin_s"], 3), fmt(d["gain_margin"], 3),
                          _mm(d["basin_e_y_m"]), f"{_mm(d['proof']['e_y_m'])} ({d['proof']['grade']})",
-                         fmt(d["kappa_preview_m"], 3)])
+                         fmt(d["kappa_preview_m"], 3), d["reference_rule"]])
         g = robust.bsrvh
         sec.table(["design", "accuracy", "RMSE_y [mm] S / circle / 8", "zeta_min", "delay margin [s]",
-                   "gain margin", "simulated e_y basin [mm]", "proved e_y [mm] (grade)", "preview [m]"], rows,
+                   "gain margin", "simulated e_y basin [mm]", "proved e_y [mm] (grade)", "preview [m]",
+                   "reference rule"], rows,
                   f"N = {n}. Robust gains (analysis/data/robust_n{n}.toml): K_ct = {g.K_ct:.3g}, K_soft = "
                   f"{g.K_soft:.3g}, K_head = {g.K_head:.3g}, K_psi = [{', '.join(f'{k:.3g}' for k in g.K_psi)}]. "
                   f"Paper targets (m): " + ", ".join(f"{paper_row('bsrvh', p, n)['rmse_y_m']:g}" for p in CURVED)
