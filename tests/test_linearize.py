@@ -243,3 +243,20 @@ def test_upper_gain_limit_left_open_where_the_verdict_is_not_monotone(cfg2):
     cc = crosscheck(cfg2, lin)
     assert cc.gain_interval_sim[1] is None and cc.gain_notes[1].startswith("not determined")
     assert cc.gain_notes[0] == ""
+
+
+def test_margins_text_has_db_scan_ends_and_nothing_for_an_unstable_loop(capsys):
+    """#17: margins in dB with the scan's ends named (no None), and no PM/DM for a closed loop that is unstable."""
+    from analysis.cli import main
+    from analysis.linear.margins import margins
+    from analysis.report.context import carried_over_n3
+
+    stable = margins(linearize(load_config())).to_text()
+    assert "dB" in stable[0] and "None" not in " ".join(stable) and stable[1].startswith("phase margin 48.1 deg")
+    unstable = margins(linearize(carried_over_n3())).to_text()
+    assert unstable == ["undefined: the closed loop is not Hurwitz (no gain, phase or delay margin)"]
+    assert main(["linearize", "--trailers", "3", "--config", "analysis/config/data/carried_over_n3.toml"]) == 0
+    out = capsys.readouterr().out
+    import re
+
+    assert not re.search(r"phase margin [\d.]+ deg|delay margin [\d.]+ s", out) and "not Hurwitz" in out

@@ -68,6 +68,36 @@ class Margins:
                                                                            else self.delay_steps_dt * self.dt))
 
 
+    def to_text(self) -> list[str]:
+        """Human lines: nothing but the verdict for an unstable loop; else the loop-gain interval that stays
+        Hurwitz (in dB; an end beyond the scan of 1e-3..1e3 says so), the phase margin at each gain crossover
+        ("inf" without one), the delay margin and the destabilising Euler delay.
+
+        Examples
+        --------
+        >>> from analysis.config.params import load_config
+        >>> from analysis.linear.linearize import linearize
+        >>> print(margins(linearize(load_config())).to_text()[0])  # doctest: +ELLIPSIS
+        steering loop-gain interval (0.922 (-0.70 dB), > 1000 (the scan's end)): a lower gain margin,
+        as the reversing chain is open-loop unstable
+        """
+        if not self.nominal_stable:
+            return ["undefined: the closed loop is not Hurwitz (no gain, phase or delay margin)"]
+        lo, hi = self.gain_interval
+        lo_t = "< 0.001 (the scan's end)" if lo is None else f"{lo:.3g} ({20 * math.log10(lo):+.2f} dB)"
+        hi_t = "> 1000 (the scan's end)" if hi is None else f"{hi:.3g} ({20 * math.log10(hi):+.2f} dB)"
+        lines = [f"steering loop-gain interval ({lo_t}, {hi_t})"
+                 + ("" if lo is None else ": a lower gain margin, as the reversing chain is open-loop unstable")]
+        pm = [f"{p:.1f} deg at {w:.3g} rad/s" for p, w in zip(self.phase_margins_deg, self.gain_crossovers_rad_s)
+              if p is not None and w is not None]
+        lines.append("phase margin " + ("; ".join(pm) if pm else "inf (no gain crossover)"))
+        dm = "inf" if self.delay_margin_s is None else f"{self.delay_margin_s:.3g} s"
+        dt = ("beyond the scan" if self.delay_steps_dt is None
+              else f"{self.delay_steps_dt} Euler steps ({self.delay_steps_dt * self.dt:.3g} s)")
+        lines.append(f"delay margin {dm}; the Euler loop is destabilised by a delay of {dt}")
+        return lines
+
+
 def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
 

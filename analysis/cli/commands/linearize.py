@@ -84,12 +84,8 @@ def run(args) -> int:
     r = lin.reduced.to_dict()
     print("  Eq. (23)          " + ", ".join(f"{a:+.4f} {b:+.4f}j" for a, b in r["eigenvalues"])
           + f"   zeta {r['damping'][0]:.4f}")
-    md = marg.to_dict()
-    if not md["nominal_stable"]:
-        print("  margins           undefined: the nominal loop is not Hurwitz (values below are python-control's, "
-              "for reference only)")
-    print(f"  margins           GM {md['gain_margin']}, PM {md['phase_margin_deg']} deg, "
-          f"DM {md['delay_margin_s']} s; exact gain interval {md['gain_interval']}, DT delay {md['delay_steps_dt']} steps")
+    for k, line in enumerate(marg.to_text()):
+        print(f"  {'margins' if k == 0 else '':<18}{line}")
     for f in out.get("figures", []):
         print(f"  figure            {f}")
     return 0

@@ -56,12 +56,6 @@ def _check_out(path: str, config: str | None = None, force: bool = False) -> Non
         raise ConfigError(f"--out {path}: exists; choose another name or pass --force to overwrite it")
 
 
-def _interval(iv) -> str:
-    """A gain interval ``(k_lo, k_hi)`` of :class:`~analysis.linear.margins.Margins` (``None`` end: beyond the scan)."""
-    lo, hi = iv
-    return f"[{'< 1e-3' if lo is None else f'{lo:.4g}'}, {'> 1e3' if hi is None else f'{hi:.4g}'}]"
-
-
 def _margins_lines(lin, mar) -> list[str]:
     """Straight-path eigenvalues and the margins of the loop broken at the steering input (a Margins object)."""
     from analysis.studies.tune import linear_summary
@@ -70,15 +64,7 @@ def _margins_lines(lin, mar) -> list[str]:
     lam = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in s["eigenvalues"])
     out = [f"  straight-path eigenvalues [1/s]: {lam}",
            f"  {s['verdict']}: decay rate {s['decay_rate']:.4f} 1/s, min damping {s['min_damping']:.3f}"]
-    if not mar.nominal_stable:
-        return out + ["  margins: none (the nominal loop is not Hurwitz)"]
-    opt = lambda x, fmt: "n/a" if x is None else format(x, fmt)  # noqa: E731
-    n = mar.delay_steps_dt
-    delay_dt = "beyond the scan" if n is None else f"{n} Euler steps ({n * mar.dt:.3g} s)"
-    return out + [f"  steering loop-gain interval {_interval(mar.gain_interval)} (Euler at dt: "
-                  f"{_interval(mar.gain_interval_dt)}), gain margin {opt(mar.gain_margin, '.4g')}, "
-                  f"phase margin {opt(mar.phase_margin_deg, '.1f')} deg, delay margin "
-                  f"{opt(mar.delay_margin_s, '.3g')} s (discrete: {delay_dt})"]
+    return out + [f"  {'margins: ' if k == 0 else '         '}{line}" for k, line in enumerate(mar.to_text())]
 
 
 def _text(res) -> str:
