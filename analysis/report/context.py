@@ -13,7 +13,7 @@ False
 >>> eig_text([[-1.0, 2.0], [-1.0, -2.0], [-3.0, 0.0]])
 '-1 ± 2j, -3'
 >>> interval_text(0.9220711, None)
-'0.9221 … >1000'
+'0.9221 (-0.70 dB) … >1000'
 """
 
 from __future__ import annotations
@@ -169,8 +169,9 @@ def fmt(x: Any, digits: int = 4) -> str:
 def interval_text(lo: float | None, hi: float | None, digits: int = 4) -> str:
     """A loop-gain interval ``lo … hi``; an open end (``None``) shows as beyond the scanned range."""
     k_min, k_max = GAIN_SCAN
-    low = fmt(lo, digits) if lo is not None else f"<{k_min:g}"
-    high = fmt(hi, digits) if hi is not None else f">{k_max:g}"
+    db = lambda k: f" ({20 * math.log10(k):+.2f} dB)" if k > 0 and math.isfinite(k) else ""  # noqa: E731
+    low = fmt(lo, digits) + db(lo) if lo is not None else f"<{k_min:g}"
+    high = fmt(hi, digits) + db(hi) if hi is not None else f">{k_max:g}"
     return f"{low} … {high}"
 
 

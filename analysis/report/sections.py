@@ -384,7 +384,8 @@ def _margins(ctx: Context) -> Section:
             rows.append([label, fmt(k, 4), "NO", *["-"] * 7])
             continue
         stable.append((label, cfg, k, lin, m))
-        rows.append([label, fmt(k, 4), "yes", fmt(d["gain_margins"], 4),
+        rows.append([label, fmt(k, 4), "yes", ", ".join(f"{g:.4g} ({20 * math.log10(g):+.2f} dB)"
+                                                         for g in d["gain_margins"] if g),
                      ", ".join(f"{p:.4g} at {w:.4g}"
                                for p, w in zip(d["phase_margins_deg"], d["gain_crossovers_rad_s"])),
                      fmt(d["delay_margin_s"], 4), interval_text(*d["gain_interval"]),
