@@ -84,8 +84,8 @@ class Margins:
         if not self.nominal_stable:
             return ["undefined: the closed loop is not Hurwitz (no gain, phase or delay margin)"]
         lo, hi = self.gain_interval
-        lo_t = "< 0.001 (the scan's end)" if lo is None else f"{lo:.3g} ({20 * math.log10(lo):+.2f} dB)"
-        hi_t = "> 1000 (the scan's end)" if hi is None else f"{hi:.3g} ({20 * math.log10(hi):+.2f} dB)"
+        lo_t = "< 0.001 (the scan's end)" if lo is None else f"{lo:.3g} ({gain_db(lo):+.2f} dB)"
+        hi_t = "> 1000 (the scan's end)" if hi is None else f"{hi:.3g} ({gain_db(hi):+.2f} dB)"
         lines = [f"steering loop-gain interval ({lo_t}, {hi_t})"
                  + ("" if lo is None else ": a lower gain margin, as the reversing chain is open-loop unstable")]
         pm = [f"{p:.1f} deg at {w:.3g} rad/s" for p, w in zip(self.phase_margins_deg, self.gain_crossovers_rad_s)
@@ -96,6 +96,17 @@ class Margins:
               else f"{self.delay_steps_dt} Euler steps ({self.delay_steps_dt * self.dt:.3g} s)")
         lines.append(f"delay margin {dm}; the Euler loop is destabilised by a delay of {dt}")
         return lines
+
+
+def gain_db(k: float) -> float:
+    """A loop-gain factor in decibels, ``20 log10 k``.
+
+    Examples
+    --------
+    >>> round(gain_db(0.5), 2)
+    -6.02
+    """
+    return 20.0 * math.log10(k)
 
 
 def _finite(x):

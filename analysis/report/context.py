@@ -169,7 +169,9 @@ def fmt(x: Any, digits: int = 4) -> str:
 def interval_text(lo: float | None, hi: float | None, digits: int = 4) -> str:
     """A loop-gain interval ``lo … hi``; an open end (``None``) shows as beyond the scanned range."""
     k_min, k_max = GAIN_SCAN
-    db = lambda k: f" ({20 * math.log10(k):+.2f} dB)" if k > 0 and math.isfinite(k) else ""  # noqa: E731
+    from analysis.linear.margins import gain_db
+
+    db = lambda k: f" ({gain_db(k):+.2f} dB)" if k > 0 and math.isfinite(k) else ""  # noqa: E731
     low = fmt(lo, digits) + db(lo) if lo is not None else f"<{k_min:g}"
     high = fmt(hi, digits) + db(hi) if hi is not None else f">{k_max:g}"
     return f"{low} … {high}"

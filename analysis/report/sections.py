@@ -367,7 +367,7 @@ def _margins(ctx: Context) -> Section:
     """One margins table over the linear cases, then the nonlinear cross-check of its gain and delay limits."""
 
     from analysis.linear.crosscheck import crosscheck
-    from analysis.linear.margins import margins
+    from analysis.linear.margins import gain_db, margins
 
     sec = Section("margins", "Margins")
     sec.text("The loop broken at the steering input, L(s) = -K (sI - A_ol)^-1 B with negative unit feedback, for "
@@ -384,7 +384,7 @@ def _margins(ctx: Context) -> Section:
             rows.append([label, fmt(k, 4), "NO", *["-"] * 7])
             continue
         stable.append((label, cfg, k, lin, m))
-        rows.append([label, fmt(k, 4), "yes", ", ".join(f"{g:.4g} ({20 * math.log10(g):+.2f} dB)"
+        rows.append([label, fmt(k, 4), "yes", ", ".join(f"{g:.4g} ({gain_db(g):+.2f} dB)"
                                                          for g in d["gain_margins"] if g),
                      ", ".join(f"{p:.4g} at {w:.4g}"
                                for p, w in zip(d["phase_margins_deg"], d["gain_crossovers_rad_s"])),
