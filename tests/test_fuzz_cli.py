@@ -96,7 +96,7 @@ GARBAGE = st.one_of(st.sampled_from(["", "nan", "inf", "-inf", "1e-300", "5e-324
 OPTIONS = {
     "linearize": ["--equilibrium", "--curvature", "--trailers", "--config", "--figures"],
     "simulate": ["--path", "--trailers", "--controller", "--config", "--plot", "--out"],
-    "roa": ["--grid", "--samples", "--seed", "--kappa", "--trailers", "--equilibrium"],
+    "roa": ["--grid", "--samples", "--seed", "--kappa", "--curvature", "--trailers", "--equilibrium"],
     "path": ["--trailers", "--config"],
 }
 

@@ -19,8 +19,8 @@ def register(sub) -> None:
     p = sub.add_parser("linearize", help="equilibrium, linearisation, Hurwitz, Eq. (23) and margins")
     p.add_argument("--equilibrium", choices=["straight", "curvature"], default="straight",
                    help="straight path (default) or a steady turn at --curvature")
-    p.add_argument("--curvature", type=float, metavar="K",
-                   help="signed path curvature, 1/m (only with --equilibrium curvature; default 1/15.5)")
+    p.add_argument("--curvature", "--kappa", dest="curvature", type=float, metavar="K",
+                   help="signed path curvature, 1/m (only with --equilibrium curvature; default 1/15.5); --kappa is an alias")
     add_config_args(p, law=True)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the pole map and a K_head x K_psi1 gain map here")

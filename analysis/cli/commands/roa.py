@@ -16,9 +16,10 @@ from analysis.config.methods import ProofSettings, ROASettings
 def register(sub) -> None:
     p = sub.add_parser("roa", help="region of attraction: Lyapunov inner estimate vs batched simulation")
     p.add_argument("--equilibrium", choices=("straight", "curvature"), default="straight",
-                   help="straight path, or a circle of curvature --kappa (default: straight)")
-    p.add_argument("--kappa", type=float, default=None, metavar="1/m",
-                   help="curvature of the 'curvature' equilibrium (default: 1/15.5, the circular path's arc)")
+                   help="straight path, or a circle of curvature --curvature (default: straight)")
+    p.add_argument("--curvature", "--kappa", dest="kappa", type=float, default=None, metavar="1/m",
+                   help="curvature of the 'curvature' equilibrium (default: 1/15.5, the circular path's arc); "
+                        "--kappa is an alias")
     add_config_args(p, law=True)
     # defaults: read from analysis.config.methods.ROASettings (the one place they are written)
     d = ROASettings()
