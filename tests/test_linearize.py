@@ -260,3 +260,18 @@ def test_margins_text_has_db_scan_ends_and_nothing_for_an_unstable_loop(capsys):
     import re
 
     assert not re.search(r"phase margin [\d.]+ deg|delay margin [\d.]+ s", out) and "not Hurwitz" in out
+
+
+@pytest.mark.parametrize("which", ["paper", "carried_over_n3"])
+def test_nyquist_count_equals_the_closed_loop_eigenvalues(which):
+    """Z = N + P from the Nyquist curve equals the number of closed-loop eigenvalues in the right half plane:
+    0 for the paper's loop, 2 for the carried-over N = 3 gains (a check that can fail, and does there).
+    The reversing plant has one unstable (jackknife) pole per trailer."""
+    from analysis.linear.loopplot import nyquist_count
+    from analysis.report.context import carried_over_n3
+
+    lin = linearize(load_config() if which == "paper" else carried_over_n3())
+    c = nyquist_count(lin)
+    assert c["open_loop_rhp_poles"] == lin.N
+    assert c["closed_loop_rhp_poles"] == int(np.sum(np.linalg.eigvals(lin.A).real > 1e-9))
+    assert (c["closed_loop_rhp_poles"] == 0) == (which == "paper")

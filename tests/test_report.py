@@ -101,6 +101,7 @@ def test_one_margins_table_from_the_linearization(monkeypatch, tmp_path):
 
     monkeypatch.setattr(cc, "crosscheck", _Stub)
     cfg = load_config(trailers=2)
+    (tmp_path / "figures").mkdir()
     sec = sections._margins(Context({2: cfg}, str(tmp_path), lambda s: None))
     tables = [b for b in sec.blocks if b["kind"] == "table" and "gain margins" in b["headers"]]
     assert len(tables) == 1 and "LOWER gain margin" in tables[0]["caption"]
@@ -108,4 +109,8 @@ def test_one_margins_table_from_the_linearization(monkeypatch, tmp_path):
     assert [r[1] for r in tables[0]["rows"]] == [sections.fmt(k, 4) for k in kappas]
     for k in kappas:
         assert sec.data["margins"][sections.case_key("N = 2 (paper gains)", k)] == margins(linearize(cfg, k)).to_dict()
-    assert set(sec.data) == {"margins", "crosscheck"}
+    assert set(sec.data) == {"margins", "crosscheck", "nyquist"}
+    # #17: the Nyquist count of the straight case: 2 unstable open-loop poles, 2 counter-clockwise encirclements
+    nq = sec.data["nyquist"][sections.case_key("N = 2 (paper gains)", 0.0)]
+    assert (nq["open_loop_rhp_poles"], nq["encirclements"], nq["closed_loop_rhp_poles"]) == (2, -2, 0)
+    assert any(b["kind"] == "figure" and "Nyquist" in b["caption"] for b in sec.blocks)

@@ -395,6 +395,17 @@ def _margins(ctx: Context) -> Section:
                "delay margin [s]", "gain interval (CT)", "gain interval (Euler)", "destabilising delay (Euler) [steps]",
                "stability margin"], rows,
               MARGINS_CAPTION + _skipped_text(ctx))
+    from analysis.linear.loopplot import loop_figure, nyquist_count
+
+    nyquist = {}
+    for label, cfg, k, lin, m in [c for c in stable if c[2] == 0.0]:
+        nq = nyquist[case_key(label, k)] = nyquist_count(lin)
+        name = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
+        sec.figure(ctx.fig(loop_figure(lin, m), f"loop_{name}_straight.png"),
+                   f"{label}, straight line: Bode and Nyquist of the loop broken at the steering input. The "
+                   f"plant has {nq['open_loop_rhp_poles']} unstable open-loop poles, so stability needs "
+                   f"{nq['open_loop_rhp_poles']} counter-clockwise encirclements of -1 (found: "
+                   f"{-nq['encirclements']}); the loop is conditionally stable, lost below the lower gain margin.")
     rows, cross, skipped = [], {}, []
     for label, cfg, k, lin, m in stable:
         try:
@@ -417,7 +428,7 @@ def _margins(ctx: Context) -> Section:
                   "differences to the unperturbed run. '-' = no limit found or not determined: where the verdict is "
                   "not monotone in the gain (the rate limit acts) the limit is left open."
                   + ("" if not skipped else " Skipped: " + "; ".join(skipped)))
-    sec.data = dict(margins=data, crosscheck=cross)
+    sec.data = dict(margins=data, crosscheck=cross, nyquist=nyquist)
     return sec
 
 

@@ -53,7 +53,9 @@ def run(args) -> int:
     verdict = assess(lin, cfg=cfg)
     marg = margins(lin)
     out = lin.to_dict()
-    out.update(stability=verdict.to_dict(), margins=marg.to_dict())
+    from analysis.linear.loopplot import nyquist_count
+
+    out.update(stability=verdict.to_dict(), margins=marg.to_dict(), nyquist=nyquist_count(lin))
     if args.figures:
         from analysis.linear.gainmap import gain_map
 
@@ -67,7 +69,12 @@ def run(args) -> int:
         gmap = d / f"gainmap_n{cfg.N}_khead_kpsi1.png"
         gm.plot(str(gmap))
         gm.save_csv(str(gmap.with_suffix(".csv")))
-        out["figures"] = [str(poles), str(gmap), str(gmap.with_suffix(".csv"))]
+        from analysis.linear.loopplot import loop_figure
+        from analysis.plotting import savefig
+
+        loop = d / f"loop_n{cfg.N}_{tag}.png"
+        savefig(loop_figure(lin, marg), str(loop))
+        out["figures"] = [str(poles), str(loop), str(gmap), str(gmap.with_suffix(".csv"))]
         out["gain_map"] = gm.to_dict(data=False)
     if args.json:
         emit_json(out)
