@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -243,8 +244,31 @@ def _first_max(a: np.ndarray) -> int:
     return int(np.flatnonzero(a >= a.max() * (1.0 - 1e-9))[0])
 
 
+@lru_cache(maxsize=None)
+def _steady_turn(N: int, reverse: bool):
+    """The closed-form steady turn of :func:`derivations.equilibria.steady_turn` (``feedforward=True``: the path
+    radius is the last axle's, ``R_N``), lambdified per turn direction: ``(R_N, L0..LN) -> (psi_1..psi_N, delta,
+    u_N / |v0|)``."""
+    import sympy as sp
+
+    from derivations.bsrvh import bsrvh_law
+    from derivations.equilibria import steady_turn
+
+    kin = bsrvh_law(N, reverse, True).kin  # the symbols of the steady turn
+    out = {}
+    for sigma in (1, -1):
+        st = steady_turn(N, sigma, reverse, feedforward=True)
+        out[sigma] = sp.lambdify((st.R_N, *kin.L), [list(st.psi[1:]), st.delta, st.u_N.subs(kin.v0, 1)],
+                                 modules="numpy")
+    return out
+
+
 def flat_map(kappa: np.ndarray, L0: float, L: tuple, s_v: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quasi-static flat map: ``(delta, psi (N, n), cos-product)`` for last-axle curvatures ``kappa`` (1/m).
+    """Quasi-static flat map: ``(delta, psi (N, n), u_N / |v0|)`` for last-axle curvatures ``kappa`` (1/m).
+
+    At every station the steady turn of :func:`derivations.equilibria.steady_turn` with path radius
+    ``R_N = 1 / |kappa|`` (the ``bsrvh-ff`` turn, whose geometry is the chain's alone); a straight station
+    (``kappa = 0``) is the straight chain.
 
     Examples
     --------
@@ -253,14 +277,18 @@ def flat_map(kappa: np.ndarray, L0: float, L: tuple, s_v: float) -> tuple[np.nda
     (-9.46, [-9.05, -9.16])
     """
     k = np.asarray(kappa, dtype=float)
-    psi = np.empty((len(L), k.size))
-    cos_prod = np.ones(k.size)
-    for i in range(len(L), 0, -1):  # trailer N first, front-wards
-        li = float(L[i - 1])
-        psi[i - 1] = s_v * np.arctan(li * k)
-        cos_prod *= np.cos(psi[i - 1])
-        k = k / np.sqrt(1.0 + (li * k) ** 2)
-    return s_v * np.arctan(L0 * k), psi, cos_prod
+    turn = _steady_turn(len(L), s_v < 0)
+    psi = np.zeros((len(L), k.size))
+    delta = np.zeros(k.size)
+    speed = np.ones(k.size)
+    for sigma in (1, -1):
+        sel = (k > 0) if sigma == 1 else (k < 0)
+        if not np.any(sel):
+            continue
+        p, d, u = turn[sigma](1.0 / np.abs(k[sel]), float(L0), *map(float, L))
+        psi[:, sel] = np.array([np.broadcast_to(x, (int(sel.sum()),)) for x in p])
+        delta[sel], speed[sel] = d, u
+    return delta, psi, speed
 
 
 def check_path(cfg: Config, path: ReferencePath) -> PathFeasibility:
@@ -291,8 +319,8 @@ def check_path(cfg: Config, path: ReferencePath) -> PathFeasibility:
         raise ConfigError(f"path {path.name}: curvature at s = {s[j]:.4g} m is not finite (no steady turn)")
     v0 = float(cfg.run.v0_m_s)
     s_v = -1.0 if cfg.run.reverse else 1.0
-    delta, psi, cos_prod = flat_map(kappa, float(cfg.vehicle.L0_m), tuple(cfg.vehicle.L_m), s_v)
-    u_n = abs(v0) * cos_prod
+    delta, psi, speed = flat_map(kappa, float(cfg.vehicle.L0_m), tuple(cfg.vehicle.L_m), s_v)
+    u_n = abs(v0) * speed
     ds = np.diff(s)
     rate = np.diff(delta) / ds * 0.5 * (u_n[1:] + u_n[:-1])
     delta_dot = np.concatenate([rate, rate[-1:]])
