@@ -47,7 +47,9 @@ def apply_law(cfg, controller: str | None):
 
 def law_name(cfg) -> str:
     """``"BS-RVH"`` or ``"bsrvh-ff"``: the law of the configuration, for headings."""
-    return "bsrvh-ff" if cfg.bsrvh.feedforward else "BS-RVH"
+    from analysis.model.controllers import law_of
+
+    return {"bsrvh": "BS-RVH"}.get(law_of(cfg), law_of(cfg))
 
 
 def load_cfg(args: argparse.Namespace):

@@ -32,6 +32,7 @@ import sympy as sp
 
 from analysis.config.params import Config
 from analysis.model.closed_loop import ClosedLoop
+from analysis.model.controllers import law_of
 from analysis.model.equilibrium import Equilibrium
 from derivations.closed_loop import error_state_names
 from derivations.error_dynamics import reduced_terminal_model
@@ -171,7 +172,7 @@ class Linearization:
         return "delta_cmd" if "delta" in self.names else "delta"
 
     def to_dict(self) -> dict:
-        return dict(trailers=self.N, law=("bsrvh-ff" if self.cfg is not None and self.cfg.bsrvh.feedforward else "bsrvh"),
+        return dict(trailers=self.N, law=(law_of(self.cfg) if self.cfg is not None else "bsrvh"),
                     state=list(self.names), kappa_inv_m=self.kappa, dt_s=self.dt,
                     eigenvalues_ct=[[float(z.real), float(z.imag)] for z in self.eigenvalues_ct],
                     eigenvalues_dt=[[float(z.real), float(z.imag)] for z in self.eigenvalues_dt],

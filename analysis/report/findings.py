@@ -244,10 +244,9 @@ def _robust(ctx: Context) -> list:
     for key, designs in sorted((k, v) for k, v in ctx.results.get("robust", {}).items() if k.endswith("_designs")):
         n = int(key[1])
         base, rob = designs
-        from analysis.studies.paper import paper_row
-        from analysis.studies.pareto import BASIN_TARGET_M
+        from analysis.studies.pareto import BASIN_TARGET_M, accuracy
 
-        acc = max(rob["rmse_y_m"][p] / paper_row("bsrvh", p, n)["rmse_y_m"] for p in CURVED)
+        acc = accuracy(rob["rmse_y_m"], n)
         target = BASIN_TARGET_M[n]
         done = {c["case"]: c["status"] == "completed" for c in rob["stress"]}
         ok = acc <= 1.0 and rob["basin_e_y_m"] >= target

@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 from analysis.config.params import Config, load_config
 from analysis.data import pareto_front_data, robust_config_path
+from analysis.model.controllers import law_of
 from analysis.report.context import Context, Section, fmt, omitted
 
 __all__ = ["robust_section"]
@@ -33,31 +34,27 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
     from analysis.report.sections import REPORT_PROOF_BUDGET_S
     from analysis.config.methods import ProofSettings
     from analysis.roa.interval.certify import certify
-    from analysis.studies.pareto import KAPPA_CIRCLE, simulated_basin
+    from analysis.studies.pareto import linear_figures, simulated_basin
+    from analysis.studies.tune import linear_summary
     from analysis.studies.reproduce import reproduce_table2
     from analysis.studies.stress import stress_cases
 
     ctx.progress(f"robust: {label}")
-    out: dict = {"label": label, "law": "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh",
+    out: dict = {"label": label, "law": law_of(cfg),
                  "kappa_preview_m": cfg.bsrvh.kappa_preview_m,
                  "reference_rule": "interpolated" if cfg.run.interpolate_reference else "nearest sample"}
-    zetas = []
-    for k in (0.0, KAPPA_CIRCLE):
-        lin = linearize(cfg, kappa=k)
-        lam = lin.eigenvalues_ct
-        zetas.append(float(min(-z.real / abs(z) for z in lam)))
-        if k == 0.0:
-            m = margins(lin)
-            out.update(hurwitz=bool(lin.hurwitz), gain_margin=m.gain_margin, phase_margin_deg=m.phase_margin_deg,
-                       delay_margin_s=m.delay_margin_s, slowest_decay_1_s=float(-max(z.real for z in lam)))
-    out["zeta_min"] = min(zetas)
+    lin = linearize(cfg)
+    m = margins(lin)
+    zeta, _, _ = linear_figures(cfg)  # the tuner's own damping figure (straight line and circle)
+    out.update(hurwitz=bool(lin.hurwitz), gain_margin=m.gain_margin, phase_margin_deg=m.phase_margin_deg,
+               delay_margin_s=m.delay_margin_s, slowest_decay_1_s=linear_summary(lin)["decay_rate"], zeta_min=zeta)
     out["basin_e_y_m"] = float(simulated_basin(cfg, gain_vector(cfg)[None, :])[0])
     cert = reuse if reuse is not None else certify(cfg, "ct", 0.0,
                                                    settings=ProofSettings(budget_s=REPORT_PROOF_BUDGET_S))
     out["proof"] = dict(grade=cert.grade, level=cert.level,
                         e_y_m=cert.extents()["e_y_m"] if cert.level > 0 else 0.0)
     out["stress"] = stress_cases(cfg).rows
-    name = "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh"
+    name = law_of(cfg)
     rep = reproduce_table2(cfg, controllers=(name,), paths=CURVED)
     out["rmse_y_m"] = {r.path: r.rmse_y_m for r in rep.rows}
     out["psi_max_deg"] = {r.path: r.psi_max_deg for r in rep.rows}
@@ -76,7 +73,7 @@ def robust_section(ctx: Context) -> Section:
     """The robust variant: the front, the chosen points against the paper's gains, stress cases, figures."""
     from analysis.studies.figures import write_reproduction_figures
     from analysis.studies.paper import paper_row
-    from analysis.studies.pareto import plot_fronts
+    from analysis.studies.pareto import accuracy, plot_fronts
 
     title = "Robust variant bsrvh-ff: curvature feed-forward and gains from the Pareto front"
     ns = [n for n in (2, 3) if n in ctx.cfgs]
@@ -108,11 +105,11 @@ def robust_section(ctx: Context) -> Section:
         if ctx.cfgs[n] == load_config(None, n):
             base = "paper gains, bsrvh" if n == 2 else "embedded N = 3 gains, bsrvh"
         else:  # a --config of the user's: name it as what it is
-            base = f"configured gains, {'bsrvh-ff' if ctx.cfgs[n].bsrvh.feedforward else 'bsrvh'}"
+            base = f"configured gains, {law_of(ctx.cfgs[n])}"
         designs = [_design(ctx, base, ctx.cfgs[n], proved), _design(ctx, "robust, bsrvh-ff", robust)]
         rows = []
         for d in designs:
-            acc = max(d["rmse_y_m"][p] / paper_row("bsrvh", p, n)["rmse_y_m"] for p in CURVED)
+            acc = accuracy(d["rmse_y_m"], n)
             rows.append([d["label"], fmt(acc, 3), " / ".join(_mm(d["rmse_y_m"][p]) for p in CURVED),
                          fmt(d["zeta_min"], 3), fmt(d["delay_margin_s"], 3), fmt(d["gain_margin"], 3),
                          _mm(d["basin_e_y_m"]), f"{_mm(d['proof']['e_y_m'])} ({d['proof']['grade']})",

@@ -33,6 +33,7 @@ import numpy as np
 
 from analysis.config.params import Config
 from analysis.errors import ConfigError
+from analysis.model.controllers import law_of
 
 __all__ = ["Check", "CheckReport", "run_checks"]
 
@@ -235,4 +236,4 @@ def run_checks(cfg: Config, progress=None) -> CheckReport:
         checks += fn()
         if progress is not None:
             progress(label)
-    return CheckReport(trailers=cfg.N, checks=checks, law="bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh")
+    return CheckReport(trailers=cfg.N, checks=checks, law=law_of(cfg))

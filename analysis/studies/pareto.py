@@ -55,13 +55,14 @@ from analysis.config.paths import Segment, from_profile
 from analysis.errors import ConfigError
 from analysis.linear.margins import margins
 from analysis.model.closed_loop import ClosedLoop
+from analysis.model.controllers import law_of
 from analysis.model.coordinates import absolute_from_error, arc_pose, error_from_absolute
 from analysis.model.gains import gain_names, gain_vector, gains_to_overrides
 from analysis.roa.estimate import CONVERGED, classify
 from analysis.studies.paper import paper_row
 from analysis.studies.tune import DEFAULT_BOUNDS
 
-__all__ = ["CURVED", "LAW_COLOURS", "ParetoPoint", "ParetoResult", "evaluate_point", "pareto_front", "plot_fronts",
+__all__ = ["CURVED", "LAW_COLOURS", "accuracy", "linear_figures", "ParetoPoint", "ParetoResult", "evaluate_point", "pareto_front", "plot_fronts",
            "simulated_basin"]
 
 #: The paths of the accuracy objective.
@@ -71,6 +72,18 @@ CURVED = ("s-curve", "circular", "figure-eight")
 NOT_SIMULATED = 1000.0
 #: The paper's circle (1/m), the second linearisation of the damping constraint.
 KAPPA_CIRCLE = 1.0 / 15.5
+
+
+def accuracy(rmse_y_m: dict, N: int) -> float:
+    """The accuracy objective: ``max_p RMSE_y(p) / RMSE_paper(p)`` over the paths given (Table 2 for N = 2,
+    Table 3 for N = 3); ``inf`` for none.
+
+    Examples
+    --------
+    >>> accuracy({"s-curve": 0.015, "circular": 0.0105}, 2)
+    1.0
+    """
+    return max((v / paper_row("bsrvh", p, N)["rmse_y_m"] for p, v in rmse_y_m.items()), default=math.inf)
 
 
 def simulated_basin(cfg: Config, rows: np.ndarray, settings: ParetoSettings | None = None,
@@ -175,8 +188,12 @@ class ParetoPoint:
                     kappa_preview_m=self.preview_m, stress=self.stress)
 
 
-def _linear(cfg: Config, zeta_min: float) -> tuple[float, float | None, dict]:
-    """Least damping ratio (straight line and circle) and the straight-line delay margin of ``cfg``."""
+def linear_figures(cfg: Config) -> tuple[float, float | None, dict]:
+    """The linear constraints' figures of ``cfg``: the least damping ratio over the straight line and the paper's
+    circle, the straight-line delay margin (s; None if not Hurwitz), and ``{"equilibrium": 1.0}`` when a steady
+    turn does not exist unsaturated (else ``{}``)."""
+    from analysis.studies.tune import linear_summary
+
     m = ClosedLoop(cfg)
     zetas, dm = [], None
     for k in (0.0, KAPPA_CIRCLE):
@@ -184,8 +201,7 @@ def _linear(cfg: Config, zeta_min: float) -> tuple[float, float | None, dict]:
             lin = m.linearize(k)
         except ConfigError:
             return -1.0, None, {"equilibrium": 1.0}
-        lam = lin.eigenvalues_ct
-        zetas.append(float(np.min(-lam.real / np.maximum(np.abs(lam), 1e-300))))
+        zetas.append(linear_summary(lin)["min_damping"])
         if k == 0.0:
             dm = margins(lin).delay_margin_s if lin.hurwitz else None
     return min(zetas), dm, {}
@@ -206,7 +222,7 @@ def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None
     preview = float(cfg.bsrvh.kappa_preview_m if preview_m is None else preview_m)
     c = cfg.with_overrides({"bsrvh": {**gains_to_overrides(row)["bsrvh"], "kappa_preview_m": preview}})
     gains = dict(zip(gain_names(cfg.N), (float(v) for v in row)))
-    zeta, dm, viol = _linear(c, s.zeta_min)
+    zeta, dm, viol = linear_figures(c)
     viol.update(zeta=s.zeta_min - zeta, delay_margin=s.delay_margin_min_s - (dm if dm is not None else -1.0))
     rmse, rl = {}, {}
     linear_ok = all(v <= 0 for v in viol.values())
@@ -232,7 +248,7 @@ def evaluate_point(cfg: Config, row: np.ndarray, settings: ParetoSettings | None
         for r in stress_cases(c, cases=("curvature step", "offset 0.25 m")).rows:
             stress[r["case"]] = dict(status=r["status"], completion_pct=r["completion_pct"], rmse_y_m=r["rmse_y_m"])
         viol["stress"] = float(sum(v["status"] != "completed" for v in stress.values()))
-    acc = max((rmse[p] / paper_row("bsrvh", p, cfg.N)["rmse_y_m"] for p in rmse), default=math.inf)
+    acc = accuracy(rmse, cfg.N)
     feasible = all(v <= 0 for v in viol.values())
     if basin is None:
         basin = float(simulated_basin(c, np.asarray(row)[None, :], s)[0]) if feasible or force else 0.0
@@ -443,6 +459,6 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
         chosen["widest"] = front[-1]
     if s.prove:
         start = _prove(cfg, start, s.proof_budget_s)
-    law = "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh"
+    law = law_of(cfg)
     return ParetoResult(cfg=cfg, settings=s, law=law, start=start, points=points, front=front, chosen=chosen,
                         wall_s=time.perf_counter() - t0)

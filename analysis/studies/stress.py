@@ -28,6 +28,7 @@ import numpy as np
 from analysis.config.feasibility import InfeasiblePathWarning
 from analysis.config.params import Config
 from analysis.config.paths import DEFAULT_DIMENSIONS, Segment, builtin_path, from_profile
+from analysis.model.controllers import law_of
 
 __all__ = ["CASES", "StressResult", "circle_with_curvature_step", "stress_cases"]
 
@@ -108,4 +109,4 @@ def stress_cases(cfg: Config, cases: tuple = CASES) -> StressResult:
         runs[case] = res
         rows.append(dict(case=case, path=path.name, status=m.status, completion_pct=float(m.completion_pct),
                          rmse_y_m=float(m.rmse_y_m), psi_max_deg=[float(v) for v in m.psi_max_deg]))
-    return StressResult(law="bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh", trailers=cfg.N, rows=rows, runs=runs)
+    return StressResult(law=law_of(cfg), trailers=cfg.N, rows=rows, runs=runs)

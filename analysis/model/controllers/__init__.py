@@ -29,7 +29,7 @@ from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh, pack_bsrvh_f
 from analysis.model.controllers.curv import curv_law, pack_curv
 from analysis.model.controllers.dse import dse_law, pack_dse
 
-__all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec"]
+__all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec", "law_of"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,18 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     "dse": ControllerSpec("dse", 1, pack_dse, "DSE, direct single-trailer extension of reverse pure pursuit"),
     "curv": ControllerSpec("curv", 2, pack_curv, "CURV, curvature-based two-stage control after Zhao et al."),
 }
+
+
+def law_of(cfg) -> str:
+    """The BS-RVH law a configuration selects: ``"bsrvh-ff"`` with ``bsrvh.feedforward``, else ``"bsrvh"``.
+
+    Examples
+    --------
+    >>> from analysis.config.params import load_config
+    >>> law_of(load_config()), law_of(load_config().with_overrides({"bsrvh": {"feedforward": True}}))
+    ('bsrvh', 'bsrvh-ff')
+    """
+    return "bsrvh-ff" if cfg.bsrvh.feedforward else "bsrvh"
 
 
 def controller_spec(name: str) -> ControllerSpec:
