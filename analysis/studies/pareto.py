@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -271,7 +271,7 @@ class ParetoResult:
     wall_s: float
 
     def to_dict(self) -> dict:
-        return dict(law=self.law, trailers=self.cfg.N, settings=self.settings.__dict__, wall_s=self.wall_s,
+        return dict(law=self.law, trailers=self.cfg.N, settings=asdict(self.settings), wall_s=self.wall_s,
                     evaluated=len(self.points), feasible=sum(p.feasible for p in self.points),
                     start=self.start.to_dict(), front=[p.to_dict() for p in self.front],
                     chosen={k: p.to_dict() for k, p in self.chosen.items()},
@@ -362,7 +362,6 @@ def _front(points: list) -> list:
 
 
 def _prove(cfg: Config, p: ParetoPoint, budget_s: float) -> ParetoPoint:
-    from dataclasses import replace
 
     from analysis.roa.interval.certify import certify
 
@@ -427,7 +426,7 @@ def pareto_front(cfg: Config, settings: ParetoSettings | None = None,
         if ok:  # the basin runs on the straight line, where the preview is zero: one batch for all rows
             bas = simulated_basin(cfg, rows[ok], s)
             for k, b in zip(ok, bas):
-                evals[k] = ParetoPoint(**{**evals[k].__dict__, "basin_m": float(b)})
+                evals[k] = replace(evals[k], basin_m=float(b))
         points += evals
         F = np.array([[min(e.accuracy, 1e6), -math.log10(max(e.basin_m, 1e-6))] for e in evals])
         G = np.array([[max(e.violations.get("zeta", 0.0), e.violations.get("equilibrium", 0.0)),

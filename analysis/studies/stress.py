@@ -29,6 +29,7 @@ from analysis.config.feasibility import InfeasiblePathWarning
 from analysis.config.params import Config
 from analysis.config.paths import DEFAULT_DIMENSIONS, Segment, builtin_path, from_profile
 from analysis.model.controllers import law_of
+from analysis.model.coordinates import absolute_from_error
 
 __all__ = ["CASES", "StressResult", "circle_with_curvature_step", "stress_cases"]
 
@@ -47,12 +48,13 @@ def circle_with_curvature_step(ds: float):
 
 def _start(cfg: Config, path, offset_m: float = 0.0, heading_rad: float = 0.0) -> np.ndarray:
     """The default start (last axle at the path start, chain tangent) shifted left by ``offset_m`` and turned
-    about the last axle by ``heading_rad``."""
-    th = float(path.theta[0]) + (math.pi if cfg.run.reverse else 0.0) + heading_rad
-    n = np.array([-math.sin(path.theta[0]), math.cos(path.theta[0])])
-    pN = np.array([path.x[0], path.y[0]]) + offset_m * n
-    reach = float(sum(cfg.vehicle.L_m))
-    return np.array([pN[0] + reach * math.cos(th), pN[1] + reach * math.sin(th), *([th] * (cfg.N + 1))])
+    about the last axle by ``heading_rad``: the error state ``(e_y, e_theta) = (offset_m, -heading_rad)`` with a
+    straight chain, at the path's first pose (:func:`analysis.model.coordinates.absolute_from_error`)."""
+    x = np.zeros((1, cfg.N + 2))
+    x[0, :2] = offset_m, -heading_rad
+    L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
+    ref = (float(path.x[0]), float(path.y[0]), float(path.theta[0]))
+    return absolute_from_error(x, L, ref, cfg.run.reverse)[0]
 
 
 @dataclass(frozen=True, eq=False)
