@@ -362,7 +362,6 @@ def _front(points: list) -> list:
 
 
 def _prove(cfg: Config, p: ParetoPoint, budget_s: float) -> ParetoPoint:
-
     from analysis.roa.interval.certify import certify
 
     g = gains_to_overrides([p.gains[k] for k in gain_names(cfg.N)])["bsrvh"]
