@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import sympy as sp
 
-from .kinematics import ChainKinematics, derive_chain, normal_unit
+from .kinematics import ChainKinematics, derive_chain, derive_hitch_step, normal_unit
 
 __all__ = ["BSRVHLaw", "SteeringConstraint", "bsrvh_law", "sat", "steering_constraint", "wrap", "xreplace_keep_sat"]
 
@@ -112,6 +112,7 @@ class BSRVHLaw:
     delta_cmd: sp.Expr
     feedforward: bool = False
     kr: sp.Symbol | None = None
+    offset_aware: bool = False
 
     @property
     def gains(self) -> tuple:
@@ -123,11 +124,13 @@ class BSRVHLaw:
         """Arguments of the compiled law, in order: state, path point, v0, lengths, gains, limits."""
         k = self.kin
         ref = (self.xr, self.yr, self.thr, *((self.kr,) if self.feedforward else ()))
-        return (*k.state, *ref, k.v0, *k.L, *self.gains, *self.psi_max[1:], self.delta_max)
+        offs = k.a[1:] if k.offsets else ()
+        return (*k.state, *ref, k.v0, *k.L, *offs, *self.gains, *self.psi_max[1:], self.delta_max)
 
 
 @lru_cache(maxsize=None)
-def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHLaw:
+def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False, offsets: bool = False,
+              offset_aware: bool = False) -> BSRVHLaw:
     """Build Eqs. (13)-(18) for ``N`` trailers, or the ``bsrvh-ff`` variant with curvature feed-forward.
 
     Parameters
@@ -144,6 +147,21 @@ def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHL
         reference of curvature ``kr`` at its own speed. The rest of the recursion is Eqs. (17)-(18)
         unchanged; on an arc it then returns the steady hitch angles and steering with ``e_y = e_h = 0``
         (:func:`derivations.equilibria.steady_turn`, ``feedforward=True``).
+    offsets : bool
+        The plant has off-axle hitches (:func:`derivations.kinematics.derive_chain`): the tracking errors of
+        Eqs. (13)-(14) are those of the true last axle (measured, not reconstructed by the law's model).
+    offset_aware : bool
+        The law's recursion knows the offsets (requires ``offsets``). ``False``: Eq. (17) as published, with
+        the on-axle speeds ``v_{i-1} = v0 prod cos psi_j`` and rates ``v_{i-1} sin(psi_i) / L_i``. ``True``:
+        Eq. (17) inverted through the derived hitch step (:func:`derivations.kinematics.derive_hitch_step`)
+        under the steady hypothesis that the bodies ahead of trailer ``i`` turn at its desired rate
+        ``w = theta_i,d'`` (exact on a steady turn): with ``c = a_i w / v_{i-1}``,
+
+            psi_i,d = atan(c) + asin(sat(L_i w / (v_{i-1} sqrt(1 + c^2)), +-sin psi_i,max)),
+            theta_{i-1},d' = (v_{i-1} sin(psi_i) / L_i + K_psi_i e_psi_i) / (1 + a_i cos(psi_i) / L_i),
+
+        the second from ``psi_i' = theta_{i-1}' - theta_i' = K_psi_i e_psi_i`` with the derived ``theta_i'``;
+        ``v_j`` are the hitch step's speeds with every rate ``w``. Both reduce to Eq. (17) at ``a_i = 0``.
 
     Returns
     -------
@@ -160,7 +178,10 @@ def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHL
     >>> ff.theta_dot_d[1] - ff.K_head * ff.e_h
     kr*(-v0*sin(theta0)*sin(theta1) - v0*cos(theta0)*cos(theta1))
     """
-    kin = derive_chain(N)
+    if offset_aware and not offsets:
+        raise ValueError("offset_aware: the offset-aware law needs the off-axle plant (offsets=True)")
+    kin = derive_chain(N, offsets)
+    on_axle = derive_chain(N)  # the published recursion's model: state-only speeds and rates
     xr, yr, thr = sp.symbols("xr yr thr", real=True)
     K_ct, K_soft, K_head = sp.symbols("K_ct K_soft K_head", positive=True)
     K_psi = (None, *(sp.Symbol(f"K_psi{i}", positive=True) for i in range(1, N + 1)))
@@ -178,7 +199,23 @@ def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHL
     e_h = wrap(e_theta - sp.atan(K_ct * e_y / (K_soft + sp.Abs(v0))))
     thd = [None] * (N + 1)
     kr = sp.Symbol("kr", real=True) if feedforward else None
-    thd[N] = K_head * e_h + ((-1 if reverse else 1) * kin.velocities[N] * kr if feedforward else 0)
+    sigma_v = -1 if reverse else 1
+    step = derive_hitch_step()
+
+    def steady_speeds(i: int, w: sp.Expr) -> list:
+        """The offset-aware law's speeds v_0..v_{i-1}, every body ahead of trailer i turning at ``w``."""
+        v = [v0]
+        for j in range(1, i):
+            v.append(step.at(v[-1], w, kin.psi[j - 1], kin.L[j], kin.a[j])[0])
+        return v
+
+    if offset_aware and feedforward:  # w = kr u_N(w) + K_head e_h with u_N affine in w: solved for w
+        w = sp.Symbol("w", real=True)
+        u_N = sigma_v * step.at(steady_speeds(N, w)[N - 1], w, kin.psi[N - 1], kin.L[N], kin.a[N])[0]
+        slope = sp.diff(u_N, w)
+        thd[N] = (K_head * e_h + kr * u_N.subs(w, 0)) / (1 - kr * slope)
+    else:
+        thd[N] = K_head * e_h + (sigma_v * on_axle.velocities[N] * kr if feedforward else 0)
     z = [None] * (N + 1)
     z_bar = [None] * (N + 1)
     psi_d = [None] * (N + 1)
@@ -186,12 +223,26 @@ def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHL
     d_sat = [None] * (N + 1)
     # Eq. (17), rear to front; Eqs. (24)-(26) for the saturation residual.
     for i in range(N, 0, -1):
-        v_prev = kin.velocities[i - 1]
+        lim = (-sp.sin(psi_max[i]), sp.sin(psi_max[i]))
+        psi_i = kin.psi[i - 1]
+        if offset_aware:
+            v_prev = steady_speeds(i, thd[i])[i - 1]
+            c = kin.a[i] * thd[i] / v_prev
+            root = sp.sqrt(1 + c**2)
+            z[i] = kin.L[i] * thd[i] / (v_prev * root)
+            z_bar[i] = sat(z[i], *lim)
+            psi_d[i] = sp.atan(c) + sp.asin(z_bar[i])
+            e_psi[i] = wrap(psi_d[i] - psi_i)
+            thd[i - 1] = (v_prev * sp.sin(psi_i) / kin.L[i] + K_psi[i] * e_psi[i]) / (1 + kin.a[i] * sp.cos(psi_i)
+                                                                                      / kin.L[i])
+            d_sat[i] = v_prev * root / kin.L[i] * (z[i] - z_bar[i])
+            continue
+        v_prev = on_axle.velocities[i - 1]
         z[i] = kin.L[i] * thd[i] / v_prev
-        z_bar[i] = sat(z[i], -sp.sin(psi_max[i]), sp.sin(psi_max[i]))
+        z_bar[i] = sat(z[i], *lim)
         psi_d[i] = sp.asin(z_bar[i])
-        e_psi[i] = wrap(psi_d[i] - kin.psi[i - 1])
-        thd[i - 1] = kin.heading_rates[i] + K_psi[i] * e_psi[i]
+        e_psi[i] = wrap(psi_d[i] - psi_i)
+        thd[i - 1] = on_axle.heading_rates[i] + K_psi[i] * e_psi[i]
         d_sat[i] = v_prev / kin.L[i] * (z[i] - z_bar[i])  # Eq. (26), right-hand form
     # Eq. (18): invert the tractor kinematics under the steering-angle limit.
     delta_cmd = sp.atan(sat(kin.L[0] * thd[0] / v0, -sp.tan(delta_max), sp.tan(delta_max)))
@@ -219,6 +270,7 @@ def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False) -> BSRVHL
         delta_cmd=delta_cmd,
         feedforward=bool(feedforward),
         kr=kr,
+        offset_aware=bool(offset_aware),
     )
 
 

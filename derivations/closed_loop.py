@@ -24,6 +24,10 @@ Views (:class:`SymbolicClosedLoop`):
   ``(xr, yr, thr)``;
 - **the Euler map** :meth:`SymbolicClosedLoop.euler_map` in the order the simulator runs it.
 
+Hitches (``offsets``, ``offset_aware``): on-axle (the paper), or off-axle with offsets ``a_i`` (m) in the
+plant (:func:`derivations.kinematics.derive_chain`), the law's recursion either unaware of them (Eq. 17 as
+published) or inverting the off-axle hitch (:func:`derivations.bsrvh.bsrvh_law`).
+
 Law (``feedforward``): the paper's BS-RVH, or ``bsrvh-ff`` whose Eq. (16) adds the heading rate
 ``kappa u_N`` of the reference arc (:func:`derivations.bsrvh.bsrvh_law`), so that arcs are equilibria
 with ``e_y = 0``.
@@ -108,8 +112,8 @@ class SymbolicClosedLoop:
     params : tuple of sympy.Symbol
         Numeric parameters of every expression, named by :attr:`param_names`.
     param_names : tuple of str
-        ``v0, L0..LN, K_ct, K_soft, K_head, K_psi1..K_psiN, psi_max1..psi_maxN, delta_max`` and, with
-        the lag actuator, ``tau_delta, delta_rate_max``.
+        ``v0, L0..LN[, a1..aN], K_ct, K_soft, K_head, K_psi1..K_psiN, psi_max1..psi_maxN, delta_max`` and,
+        with the lag actuator, ``tau_delta, delta_rate_max`` (the offsets ``a_i`` with ``offsets`` only).
     absolute_state, absolute_rhs : tuple, sympy.Matrix
         The simulator's state and its time derivative for steering angle ``law.kin.delta``.
     """
@@ -131,6 +135,12 @@ class SymbolicClosedLoop:
     param_names: tuple
     absolute_state: tuple
     absolute_rhs: sp.Matrix
+    offsets: bool = False
+
+    @property
+    def offset_aware(self) -> bool:
+        """Whether the law's recursion knows the hitch offsets."""
+        return self.law.offset_aware
 
     @property
     def feedforward(self) -> bool:
@@ -167,7 +177,8 @@ class SymbolicClosedLoop:
 
 
 @lru_cache(maxsize=None)
-def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False) -> SymbolicClosedLoop:
+def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False,
+                offsets: bool = False, offset_aware: bool = False) -> SymbolicClosedLoop:
     """Build the closed loop of ``N`` trailers under BS-RVH or ``bsrvh-ff`` (module docstring).
 
     Parameters
@@ -181,6 +192,8 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
     feedforward : bool
         The law's curvature feed-forward (:func:`derivations.bsrvh.bsrvh_law`); its reference curvature
         ``kr`` is the path's, ``kappa``.
+    offsets, offset_aware : bool
+        Off-axle hitches in the plant, and a law that knows them (:func:`derivations.bsrvh.bsrvh_law`).
 
     Raises
     ------
@@ -189,7 +202,7 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
     """
     if actuator not in ACTUATORS:
         raise ValueError(f"actuator = {actuator!r}: choose one of {', '.join(ACTUATORS)}")
-    law = bsrvh_law(N, reverse, feedforward)
+    law = bsrvh_law(N, reverse, feedforward, offsets, offset_aware)
     kin = law.kin
     e_y, e_th = sp.symbols("e_y e_theta", real=True)
     kappa = sp.Symbol("kappa", real=True)
@@ -198,7 +211,9 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
     th[N] = -e_th - (sp.pi if reverse else 0)
     for i in range(N, 0, -1):
         th[i - 1] = th[i] + psi[i]
-    reach = sum((kin.L[i] * sp.Matrix([sp.cos(th[i]), sp.sin(th[i])]) for i in range(1, N + 1)), sp.zeros(2, 1))
+    reach = sum((kin.L[i] * sp.Matrix([sp.cos(th[i]), sp.sin(th[i])])
+                 + kin.a[i] * sp.Matrix([sp.cos(th[i - 1]), sp.sin(th[i - 1])]) for i in range(1, N + 1)),
+                sp.zeros(2, 1))
     p0 = sp.Matrix([0, e_y]) + reach
     to_err = {kin.x0: p0[0], kin.y0: p0[1], **{kin.theta[i]: th[i] for i in range(N + 1)},
               law.xr: 0, law.yr: 0, law.thr: 0, **({law.kr: kappa} if feedforward else {})}
@@ -225,7 +240,7 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
 
     ratios = [law.z[i] / sp.sin(law.psi_max[i]) for i in range(1, N + 1)]
     ratios.append(u0 / sp.tan(law.delta_max))
-    params = [kin.v0, *kin.L, *law.gains, *law.psi_max[1:], law.delta_max]
+    params = [kin.v0, *kin.L, *(kin.a[1:] if offsets else ()), *law.gains, *law.psi_max[1:], law.delta_max]
     state = [e_y, e_th, *[psi[i] for i in range(N, 0, -1)]]
     if actuator == "ideal":
         u = kin.delta
@@ -245,4 +260,5 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
                               f_sat=sp.Matrix(f_sat), f_free=sp.Matrix(f_free), f_open=sp.Matrix(f_open),
                               delta_cmd=delta_sat, delta_cmd_free=delta_free,
                               ratios=xreplace_keep_sat(sp.Matrix(ratios), to_err), params=tuple(params),
-                              param_names=names, absolute_state=kin.state, absolute_rhs=kin.rhs)
+                              param_names=names, absolute_state=kin.state, absolute_rhs=kin.rhs,
+                              offsets=bool(offsets))

@@ -15,6 +15,16 @@ every hitch stage settles (``e_psi_i = 0``) and then ``theta_N' = theta_{N,d}' =
 The law has no curvature feed-forward, so the heading rate can only be commanded by a standing
 error: ``e_y*`` is nonzero and points *outward* (``sigma e_y* < 0``).
 
+Off-axle hitches (hitch ``i`` a distance ``a_i`` behind axle ``i-1``, ``offsets=True``): the hitch point
+is at ``sqrt(R_{i-1}^2 + a_i^2)`` and at ``sqrt(R_i^2 + L_i^2)`` from the centre, so
+
+    R_{i-1}^2 = R_i^2 + L_i^2 - a_i^2,      |psi_i| = atan(L_i / R_i) + atan(a_i / R_{i-1})
+
+(signed as above); the rest is unchanged. This is the steady turn of the *offset-aware* law, which
+inverts the off-axle hitch exactly on a steady turn (:func:`derivations.bsrvh.bsrvh_law`); under the
+published recursion on an off-axle plant the hitch stages settle with ``e_psi_i != 0`` and the turn has
+no closed form (:mod:`analysis.model.equilibrium` solves it by Newton).
+
 With the curvature feed-forward of ``bsrvh-ff`` (``theta_N,d' = kappa u_N + K_head e_h``) the
 heading rate is commanded by the reference itself: ``omega = kappa u_N`` on the path, so
 ``e_h* = 0`` and ``e_y* = 0``, and the path radius is ``R_N`` exactly (``feedforward=True``).
@@ -95,7 +105,8 @@ class SteadyTurn:
 
 
 @lru_cache(maxsize=None)
-def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = False) -> SteadyTurn:
+def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = False,
+                offsets: bool = False) -> SteadyTurn:
     """Closed-form steady turn of the ``N``-trailer chain in direction ``sigma`` (+1 or -1).
 
     Parameters
@@ -108,6 +119,8 @@ def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = Fa
         Travel direction; in reverse ``v0 < 0``.
     feedforward : bool
         The ``bsrvh-ff`` law: ``e_h* = e_y* = 0`` and ``path_radius = R_N``. The turn geometry is the same.
+    offsets : bool
+        Off-axle hitches with offsets ``a1..aN`` (m) under the offset-aware law.
 
     Examples
     --------
@@ -119,17 +132,17 @@ def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = Fa
     """
     if sigma not in (1, -1):
         raise ValueError(f"sigma = {sigma!r}: must be +1 or -1")
-    law = bsrvh_law(N, reverse, feedforward)  # its symbols are those of error_dynamics(N) and closed_loop(N)
-    L = law.kin.L
+    law = bsrvh_law(N, reverse, feedforward, offsets, offsets)  # its symbols are those of closed_loop(N)
+    L, a_off = law.kin.L, law.kin.a
     v0 = law.kin.v0
     R_N = sp.Symbol("R_N", positive=True)
     R = [None] * (N + 1)
     R[N] = R_N
     for i in range(N, 0, -1):
-        R[i - 1] = sp.sqrt(R[i] ** 2 + L[i] ** 2)
+        R[i - 1] = sp.sqrt(R[i] ** 2 + L[i] ** 2 - a_off[i] ** 2)
     R = [sp.sqrt(sp.expand(r**2)) for r in R]
     s_v = -1 if reverse else 1  # sign(v0)
-    psi = (None, *(sigma * s_v * sp.atan(L[i] / R[i]) for i in range(1, N + 1)))
+    psi = (None, *(sigma * s_v * (sp.atan(L[i] / R[i]) + sp.atan(a_off[i] / R[i - 1])) for i in range(1, N + 1)))
     delta = sigma * s_v * sp.atan(L[0] / R[0])
     speed = sp.Abs(v0)
     omega = sigma * speed / R[0]

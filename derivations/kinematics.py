@@ -1,12 +1,18 @@
-"""On-axle chained kinematics of a tractor with N passive trailers, derived in sympy.
+"""Chained kinematics of a tractor with N passive trailers, on- or off-axle, derived in sympy.
 
 The model is *derived*, not transcribed: the only inputs are the rigid hitch geometry
-(hitch ``i`` sits at the axle centre of body ``i-1``; the axle of trailer ``i`` lies ``L_i``
-behind it along the trailer's heading) and the no-slip constraint of every axle (the axle-centre
-velocity has no component along the axle). Solving the constraints for the heading rates gives
-the paper's Eqs. (2)-(12) for N = 2 and, in general,
+(hitch ``i`` sits ``a_i`` behind the axle centre of body ``i-1`` along that body's heading; the axle
+of trailer ``i`` lies ``L_i`` behind the hitch along the trailer's heading) and the no-slip constraint
+of every axle (the axle-centre velocity has no component along the axle). ``a_i = 0`` is the paper's
+on-axle chain; ``a_i > 0`` a tow hitch behind the axle, ``a_i < 0`` a fifth wheel or king pin ahead of
+it. Solving the constraints for the heading rates gives the paper's Eqs. (2)-(12) for N = 2 and, in
+general (:func:`derive_hitch_step`),
 
-    v_i = v_{i-1} cos(psi_i),     theta_i' = (v_{i-1} / L_i) sin(psi_i),   psi_i = theta_{i-1} - theta_i.
+    v_i = v_{i-1} cos(psi_i) + a_i theta_{i-1}' sin(psi_i),
+    theta_i' = (v_{i-1} sin(psi_i) - a_i theta_{i-1}' cos(psi_i)) / L_i,   psi_i = theta_{i-1} - theta_i.
+
+On-axle (``offsets=False``) the velocities and heading rates depend on the state only; off-axle they
+also depend on the tractor's rate ``v0 tan(delta) / L0``, through ``theta_{i-1}'``.
 
 Units: lengths in m, angles in rad, velocities in m/s, rates in rad/s.
 
@@ -27,7 +33,7 @@ from functools import lru_cache
 
 import sympy as sp
 
-__all__ = ["ChainKinematics", "derive_chain", "heading_unit", "normal_unit"]
+__all__ = ["ChainKinematics", "HitchStep", "derive_chain", "derive_hitch_step", "heading_unit", "normal_unit"]
 
 
 def heading_unit(theta: sp.Expr) -> sp.Matrix:
@@ -56,6 +62,9 @@ class ChainKinematics:
         Tractor signed longitudinal velocity (m/s, negative in reverse) and steering angle (rad).
     L : tuple of sympy.Symbol
         L_0 (tractor wheelbase) and L_1 ... L_N (hitch-to-axle lengths), m.
+    a : tuple
+        ``(0, a_1, ..., a_N)``: hitch offsets behind the axle of the body in front, m (symbols ``a1..aN``
+        when ``offsets``, else zeros).
     positions : tuple of sympy.Matrix
         Axle-centre position of each body, m, as functions of ``x0, y0, theta``.
     velocities : tuple of sympy.Expr
@@ -83,16 +92,74 @@ class ChainKinematics:
     psi: tuple
     state: tuple
     rhs: sp.Matrix
+    a: tuple = ()
+
+    @property
+    def offsets(self) -> bool:
+        """Whether the hitch offsets ``a_i`` are symbols (off-axle geometry)."""
+        return any(isinstance(x, sp.Symbol) for x in self.a)
+
+
+@dataclass(frozen=True)
+class HitchStep:
+    """One hitch of the chain: body ``i``'s motion from the motion of body ``i-1`` (:func:`derive_hitch_step`).
+
+    ``v_prev`` (m/s) and ``w_prev`` (rad/s) are the speed and heading rate of body ``i-1``, ``psi`` the hitch
+    angle, ``L`` and ``a`` the trailer length and hitch offset (m); ``v`` and ``w`` body ``i``'s speed and rate.
+    """
+
+    v_prev: sp.Symbol
+    w_prev: sp.Symbol
+    psi: sp.Symbol
+    L: sp.Symbol
+    a: sp.Symbol
+    v: sp.Expr
+    w: sp.Expr
+
+    def at(self, v_prev, w_prev, psi, L, a) -> tuple:
+        """``(v_i, theta_i')`` with the step's symbols replaced by the given expressions."""
+        rule = {self.v_prev: v_prev, self.w_prev: w_prev, self.psi: psi, self.L: L, self.a: a}
+        return self.v.xreplace(rule), self.w.xreplace(rule)
 
 
 @lru_cache(maxsize=None)
-def derive_chain(N: int) -> ChainKinematics:
-    """Derive the on-axle chain kinematics for ``N >= 1`` trailers from geometry and no-slip.
+def derive_hitch_step() -> HitchStep:
+    """Derive one hitch from geometry and the trailer axle's no-slip constraint, in the front body's frame.
+
+    The hitch point moves with ``v_prev h - a w_prev n`` (``h``, ``n``: heading and left normal of body
+    ``i-1``); the trailer axle ``L`` behind it along ``h_i`` has no velocity along ``n_i``.
+
+    Examples
+    --------
+    >>> st = derive_hitch_step()
+    >>> st.w
+    -(a*w_prev*cos(psi) - v_prev*sin(psi))/L
+    >>> st.v
+    a*w_prev*sin(psi) + v_prev*cos(psi)
+    """
+    v_prev, w_prev, psi, w = sp.symbols("v_prev w_prev psi w", real=True)
+    L = sp.Symbol("L", positive=True)
+    a = sp.Symbol("a", real=True)
+    # body i-1 at heading 0 (its frame), trailer i at heading -psi
+    hitch_vel = v_prev * heading_unit(sp.Integer(0)) - a * w_prev * normal_unit(sp.Integer(0))
+    axle_vel = hitch_vel - L * w * normal_unit(-psi)  # d/dt of (hitch - L h(theta_i)), theta_i' = w
+    rate = sp.solve(axle_vel.dot(normal_unit(-psi)), w)[0]
+    speed = sp.simplify(axle_vel.dot(heading_unit(-psi)).subs(w, rate))
+    return HitchStep(v_prev=v_prev, w_prev=w_prev, psi=psi, L=L, a=a, v=sp.expand(sp.trigsimp(speed)),
+                     w=sp.factor(sp.expand(rate)))
+
+
+@lru_cache(maxsize=None)
+def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
+    """Derive the chain kinematics for ``N >= 1`` trailers from geometry and no-slip.
 
     Parameters
     ----------
     N : int
         Number of passive trailers, ``N >= 1``.
+    offsets : bool
+        Off-axle hitches: hitch ``i`` is ``a_i`` behind the axle of body ``i-1`` (symbols ``a1..aN``, m, either
+        sign). ``False`` is the paper's on-axle chain, ``a_i = 0``.
 
     Returns
     -------
@@ -111,14 +178,15 @@ def derive_chain(N: int) -> ChainKinematics:
     v0 = sp.Symbol("v0", real=True)
     delta = sp.Symbol("delta", real=True)
     L = tuple(sp.Symbol(f"L{i}", positive=True) for i in range(N + 1))
+    a = (sp.Integer(0), *((sp.Symbol(f"a{i}", real=True) if offsets else sp.Integer(0)) for i in range(1, N + 1)))
     th_f = [sp.Function(f"theta{i}", real=True)(t) for i in range(N + 1)]
     x0_f = sp.Function("x0", real=True)(t)
     y0_f = sp.Function("y0", real=True)(t)
 
-    # Rigid geometry: axle of body i is L_i behind hitch i, which is the axle of body i-1.
+    # Rigid geometry: axle of body i is L_i behind hitch i, which is a_i behind the axle of body i-1.
     pos_f = [sp.Matrix([x0_f, y0_f])]
     for i in range(1, N + 1):
-        pos_f.append(pos_f[i - 1] - L[i] * heading_unit(th_f[i]))
+        pos_f.append(pos_f[i - 1] - a[i] * heading_unit(th_f[i - 1]) - L[i] * heading_unit(th_f[i]))
 
     # Tractor: rear-axle no-slip plus the definition of v0 fixes its velocity; the front axle,
     # L0 ahead and steered by delta, has no slip along its own wheel normal.
@@ -175,4 +243,5 @@ def derive_chain(N: int) -> ChainKinematics:
         psi=psi,
         state=(x0s, y0s, *ths),
         rhs=rhs,
+        a=a,
     )

@@ -33,13 +33,13 @@ def _rates(q: np.ndarray, delta: float | None, cfg: Config) -> tuple[np.ndarray,
     v0 = cfg.run.v0_m_s
     state = np.concatenate([[0.0], q])
     pos, vel, trig = np.empty((n + 1, 2)), np.empty(n + 1), np.empty((n + 1, 2))
-    chain_geometry(state, L, v0, pos, vel, trig)
+    chain_geometry(state, L, np.zeros(n + 1), v0, pos, vel, trig)
     if delta is None:
         # reference point: the projection of the last axle on the line y = 0, tangent heading 0
         delta = bsrvh_law(pack_bsrvh(cfg), state, pos, vel, pos[n, 0], 0.0, 0.0, 0.0, v0, L, bool(cfg.run.reverse), spm,
                           tdm, np.zeros(3), np.zeros((5, n + 1)))
     out = np.empty(n + 1)
-    heading_rates(L, v0, float(delta), vel, trig, out)
+    heading_rates(L, np.zeros(n + 1), v0, float(delta), vel, trig, out)
     return np.concatenate([[v0 * trig[0, 1]], out]), float(delta)
 
 

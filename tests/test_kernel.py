@@ -38,8 +38,10 @@ def test_feedforward_agreement_can_fail():
 def _paper_only(g, st, pos, vel, xr, yr, thr, kr, *rest):
     from analysis.model.controllers.bsrvh import bsrvh_law
 
+    from analysis.model.controllers.bsrvh import gains_end
+
     g = g.copy()
-    g[-1] = 0.0
+    g[gains_end(2)] = 0.0  # the law flag ff
     return bsrvh_law(g, st, pos, vel, xr, yr, thr, kr, *rest)
 
 

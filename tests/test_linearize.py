@@ -43,7 +43,7 @@ def _numba_error_rates(cfg, x, kappa):
     p0 = pN + sum(L[i] * np.array([math.cos(th[i]), math.sin(th[i])]) for i in range(1, N + 1))
     state = np.array([p0[0], p0[1], *th])
     pos, vel, trig = np.empty((N + 1, 2)), np.empty(N + 1), np.empty((N + 1, 2))
-    chain_geometry(state, L, v0, pos, vel, trig)
+    chain_geometry(state, L, np.zeros(N + 1), v0, pos, vel, trig)
     delta = numba_law(pack_bsrvh(cfg), state, pos, vel, xr, yr, thr, kappa, v0, L, True,
                       np.array([0.0, *[0.99] * N]), 10.0, np.zeros(3), np.zeros((5, N + 1)))
     rates = [v0 / L[0] * math.tan(delta)] + [vel[i - 1] / L[i] * math.sin(th[i - 1] - th[i]) for i in range(1, N + 1)]

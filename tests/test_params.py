@@ -230,7 +230,7 @@ def test_nan_and_inf_in_toml_file(tmp_path):
 @pytest.mark.parametrize("overrides, field", [
     ({"bsrvh": {"K_psi": [2.0, 1.0, 1.0]}}, "bsrvh.K_psi"),
     ({"limits": {"psi_cmd_max_deg": [70.0]}}, "limits.psi_cmd_max_deg"),
-    ({"vehicle": {"L_m": [2.5, 2.5, 2.5]}}, "limits.psi_cmd_max_deg"),  # lists now 2 vs N = 3
+    ({"vehicle": {"L_m": [2.5, 2.5, 2.5]}}, "vehicle.hitch_offsets_m"),  # lists now 2 vs N = 3 (first in order)
 ], ids=["gains-3-for-N2", "limits-1-for-N2", "lengths-3-limits-2"])
 def test_list_length_must_match_N(overrides, field):
     msg = rejects(overrides, field, "entries", "N = ")
@@ -396,12 +396,30 @@ def _cross_field_ok(base: Config, sec: str, name: str, value) -> bool:
         return value >= base.lookahead.lambda_min
     if (sec, name) == ("actuator", "steering_lag_s"):
         return value == 0.0 or value >= base.run.dt_s
+    if (sec, name) == ("actuator", "steering_delay_s"):
+        steps = value / base.run.dt_s
+        return abs(steps - round(steps)) <= 1e-6 * max(1.0, steps)
     if (sec, name) == ("run", "dt_s"):
         return (base.actuator.steering_lag_s == 0.0 or value <= base.actuator.steering_lag_s) and \
             base.run.t_max_s / value <= MAX_STEPS
     if (sec, name) == ("run", "t_max_s"):
         return value / base.run.dt_s <= MAX_STEPS
     return True
+
+
+def test_hitch_offset_must_be_shorter_than_the_trailer():
+    """|a_i| >= L_i would put the hitch beyond the trailer axle (the law's 1 + a cos psi / L could vanish)."""
+    base = load_config()
+    with pytest.raises(ConfigError, match=r"vehicle\.hitch_offsets_m\[1\] = -2\.5: must be in \(-L, L\) = \(-2\.5, 2\.5\) m"):
+        base.with_overrides({"vehicle": {"hitch_offsets_m": [0.3, -2.5]}})
+    assert base.with_overrides({"vehicle": {"hitch_offsets_m": [0.3, -2.4]}}).vehicle.hitch_offsets_m == (0.3, -2.4)
+
+
+def test_steering_delay_must_be_whole_steps():
+    base = load_config()
+    with pytest.raises(ConfigError, match=r"actuator\.steering_delay_s = 0\.03: must be a whole number of run\.dt_s"):
+        base.with_overrides({"actuator": {"steering_delay_s": 0.03}})
+    assert base.with_overrides({"actuator": {"steering_delay_s": 0.06}}).actuator.steering_delay_s == 0.06
 
 
 def test_steering_lag_shorter_than_the_step_is_rejected():
@@ -420,6 +438,8 @@ def valid_override(draw):
         value = [draw(_in_range(md)) for _ in range(base.N + md["per_body"])]
         if (sec, name) == ("limits", "psi_cmd_max_deg"):
             assume(max(value) < base.limits.psi_jackknife_deg)
+        if (sec, name) == ("vehicle", "hitch_offsets_m"):
+            assume(all(abs(a) < L for a, L in zip(value, base.vehicle.L_m)))
     else:
         value = draw(_in_range(md))
         assume(_cross_field_ok(base, sec, name, value))

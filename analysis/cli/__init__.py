@@ -25,7 +25,7 @@ from analysis.errors import ConfigError
 __all__ = ["main"]
 
 #: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
-SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate"}
+SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness"}
 
 
 def _compile_notice(command: str) -> None:
@@ -39,7 +39,8 @@ def _compile_notice(command: str) -> None:
 
 
 #: Registered subcommands (module names in analysis/commands).
-COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "config"]
+COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "robustness",
+            "config"]
 
 
 class _Parser(argparse.ArgumentParser):

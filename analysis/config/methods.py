@@ -34,8 +34,8 @@ from typing import Any
 from analysis.config.params import _check_number, _p, _range_text
 from analysis.errors import ConfigError
 
-__all__ = ["CrossCheckSettings", "ParetoSettings", "PathDimensions", "ProofSettings", "ROASettings", "TuneSettings",
-           "method_settings_reference"]
+__all__ = ["CrossCheckSettings", "ParetoSettings", "PathDimensions", "ProofSettings", "ROASettings",
+           "RobustnessSettings", "TuneSettings", "method_settings_reference"]
 
 
 def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
@@ -247,6 +247,40 @@ class ParetoSettings:
         _validate(self, "pareto")
 
 
+@dataclass(frozen=True)
+class RobustnessSettings:
+    """Settings of the robustness analysis (:mod:`analysis.studies.robustness`, ``bsrvh robustness``).
+
+    The linear envelope scans ``scan_points`` values of the factor over its range, from the nominal value
+    outwards, and bisects the first loss of stability ``bisect`` times; the simulated limit bisects the sign of
+    the fitted growth rate (:func:`analysis.linear.crosscheck.growth_rate`) of runs ``horizon_s`` long from a
+    ``e_y0_m`` offset on the straight line. The Monte Carlo runs ``runs`` simulations per factor value and path,
+    each from the path start displaced sideways by a Gaussian ``mc_e_y0_sigma_m``, with seeded sensing noise.
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range.
+    """
+
+    scan_points: int = _s(24, "values", "factor values of the linear scan on each side of the nominal", 3, 500,
+                          kind=int)
+    bisect: int = _s(24, "halvings", "bisection steps of each linear limit", 1, 60, kind=int)
+    sim_bisect: int = _s(10, "halvings", "bisection steps of each simulated limit", 1, 40, kind=int)
+    horizon_s: float = _s(240.0, "s", "simulated time of each run of the simulated limit", 50.0, 1e4)
+    e_y0_m: float = _s(1e-5, "m", "initial lateral offset of the simulated-limit runs", 0.0, 1.0, lo_open=True)
+    pade_order: int = _s(6, "-", "order of the Pade approximant of the steering delay in state-space work", 1, 20,
+                         kind=int)
+    runs: int = _s(1000, "runs", "Monte Carlo runs per factor value and path (0: no Monte Carlo)", 0, 100000,
+                   kind=int)
+    mc_e_y0_sigma_m: float = _s(0.001, "m", "standard deviation of the sideways start offset of a Monte Carlo run",
+                                0.0, 1.0)
+    seed: int = _s(0, "-", "seed of the Monte Carlo start offsets and sensing noise", 0, 2**31 - 1, kind=int)
+
+    def __post_init__(self) -> None:
+        _validate(self, "robustness")
+
+
 def _turn_room(name: str, turn_deg: float, radius_m: float, clothoids: float, clothoid_m: float) -> None:
     """Raise unless the arc of a turn, ``radians(turn_deg) radius_m - clothoids clothoid_m``, is positive."""
     room = math.radians(turn_deg) * radius_m
@@ -300,7 +334,8 @@ def method_settings_reference() -> list[dict[str, Any]]:
     """
     rows = []
     for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
-                        ("tune", TuneSettings), ("proof", ProofSettings), ("pareto", ParetoSettings)):
+                        ("tune", TuneSettings), ("proof", ProofSettings), ("pareto", ParetoSettings),
+                        ("robustness", RobustnessSettings)):
         for f in fields(cls):
             allowed = (_choices_text(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,

@@ -39,6 +39,7 @@ __all__ = [
     "Limits",
     "LookAhead",
     "RunSettings",
+    "Sensing",
     "Vehicle",
     "config_reference",
     "default_config_dict",
@@ -64,6 +65,9 @@ class Vehicle:
     L0_m: float = _p("m", "tractor wheelbase L_0", 0.0, 100.0, lo_open=True)
     L_m: tuple[float, ...] = _p("m", "hitch-to-axle lengths L_1..L_N, one per trailer", 0.0, 100.0,
                                 lo_open=True, per_body=0)
+    hitch_offsets_m: tuple[float, ...] = _p("m", "hitch offsets a_1..a_N: hitch i lies a_i behind the rear axle of "
+                                            "body i-1 (0: on-axle, the paper; < 0: ahead of it, a fifth wheel); "
+                                            "each |a_i| < L_i", -100.0, 100.0, per_body=0)
 
 
 @dataclass(frozen=True)
@@ -90,6 +94,8 @@ class BSRVHGains:
                            "+ K_head e_h (curvature feed-forward; --controller bsrvh-ff sets it)", kind=bool)
     kappa_preview_m: float = _p("m", "bsrvh-ff: kappa_ref is the mean path curvature over this arc length ahead of "
                                 "the reference sample (0: the sample's own; equal to kappa on every arc)", 0.0, 100.0)
+    offset_aware: bool = _p("-", "false: Eq. (17) as published (on-axle model); true: Eq. (17) inverted for the "
+                            "off-axle hitches of vehicle.hitch_offsets_m (derivations/bsrvh.py)", kind=bool)
 
 
 @dataclass(frozen=True)
@@ -171,11 +177,39 @@ class Actuator:
 
     steering_lag_s: float = _p("s", "first-order steering lag tau_delta (0: none, Eq. (28) only; else >= run.dt_s)",
                                0.0, 10.0)
+    steering_delay_s: float = _p("s", "pure delay T_d of the steering command, a whole number of run.dt_s steps "
+                                 "(0: none)", 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What the controller measures: the tractor pose ``(x0, y0, theta_0)`` and the hitch encoders ``psi_i``.
+
+    The law sees ``x0 + n_x + b``, ``y0 + n_y + b``, ``theta_0 + n_theta + b_theta`` and
+    ``q(psi_i + n_psi + b_psi)`` with independent Gaussian ``n`` (standard deviations below, redrawn every
+    step from ``seed`` and the run's index), constant biases ``b`` and the encoder quantiser
+    ``q(x) = r round(x / r)`` of resolution ``r`` (0: none). The trailer headings and the last axle's
+    position follow from these through the chain geometry, as on a vehicle whose only sensors are these.
+    """
+
+    noise_pos_m: float = _p("m", "standard deviation of the position noise (each axis)", 0.0, 10.0)
+    noise_heading_deg: float = _p("deg", "standard deviation of the tractor-heading noise", 0.0, 30.0)
+    noise_hitch_deg: float = _p("deg", "standard deviation of each hitch-angle noise", 0.0, 30.0)
+    bias_pos_m: float = _p("m", "constant bias of both position coordinates", -10.0, 10.0)
+    bias_heading_deg: float = _p("deg", "constant tractor-heading bias", -30.0, 30.0)
+    bias_hitch_deg: float = _p("deg", "constant bias of every hitch angle", -30.0, 30.0)
+    hitch_resolution_deg: float = _p("deg", "hitch-encoder resolution (0: no quantisation)", 0.0, 10.0)
+    seed: int = _p("-", "seed of the noise (run b of a batch uses seed + b)", 0, 2**31 - 1, kind=int)
+
+    @property
+    def active(self) -> bool:
+        """Whether the controller sees anything but the true state."""
+        return any(getattr(self, f.name) != 0 for f in fields(self) if f.name != "seed")
 
 
 _SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,
                               "dse": DSEGains, "curv": CURVGains, "run": RunSettings,
-                              "actuator": Actuator}
+                              "actuator": Actuator, "sensing": Sensing}
 
 
 @dataclass(frozen=True)
@@ -190,6 +224,7 @@ class Config:
     curv: CURVGains
     run: RunSettings
     actuator: Actuator
+    sensing: Sensing
 
     @property
     def N(self) -> int:
@@ -313,6 +348,15 @@ def _build(merged: Mapping[str, Any]) -> Config:
     if 0.0 < act.steering_lag_s < run.dt_s:
         raise ConfigError(f"actuator.steering_lag_s = {act.steering_lag_s!r}: must be 0 (no lag) or in "
                           f"[run.dt_s = {run.dt_s:g}, 10] s")
+    steps = act.steering_delay_s / run.dt_s
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ConfigError(f"actuator.steering_delay_s = {act.steering_delay_s!r}: must be a whole number of "
+                          f"run.dt_s = {run.dt_s:g} s steps, in [0, 10] s")
+    veh: Vehicle = built["vehicle"]
+    for k, (a, L) in enumerate(zip(veh.hitch_offsets_m, veh.L_m)):
+        if not abs(a) < L:
+            raise ConfigError(f"vehicle.hitch_offsets_m[{k}] = {a!r}: must be in (-L, L) = ({-L:g}, {L:g}) m, "
+                              f"L = vehicle.L_m[{k}]")
     la: LookAhead = built["lookahead"]
     if la.lambda_min > la.lambda_max:
         raise ConfigError(f"lookahead.lambda_min = {la.lambda_min:g}: must not exceed lookahead.lambda_max = "

@@ -46,13 +46,13 @@ class AgreementReport:
 
 
 @lru_cache(maxsize=None)
-def compiled_law(N: int, feedforward: bool = False) -> Callable:
+def compiled_law(N: int, feedforward: bool = False, offsets: bool = False, offset_aware: bool = False) -> Callable:
     """Lambdify every output of :func:`derivations.bsrvh.bsrvh_law` into one function of ``law.inputs``."""
     import sympy as sp
 
     from derivations.bsrvh import bsrvh_law
 
-    law = bsrvh_law(N, True, feedforward)
+    law = bsrvh_law(N, True, feedforward, offsets, offset_aware)
     outs = [law.e_y, law.e_theta, law.e_h, law.delta_cmd]
     for i in range(N + 1):
         outs.append(law.theta_dot_d[i])
@@ -84,7 +84,10 @@ def random_law_inputs(N: int, n: int, seed: int) -> dict:
         gains=np.column_stack([rng.uniform(0.1, 3.0, n) for _ in range(3 + N)]),
         psi_max=rng.uniform(math.radians(20), math.radians(85), (n, N)),
         delta_max=rng.uniform(math.radians(10), math.radians(60), n),
-        kr=rng.uniform(-0.3, 0.3, n),  # reference curvature of the bsrvh-ff variant, 1/m (drawn last)
+        kr=rng.uniform(-0.3, 0.3, n),  # reference curvature of the bsrvh-ff variant, 1/m
+        # hitch offsets a_1..a_N within +-0.6 L_i, m (drawn last; column 0 is the tractor's, 0). The states above
+        # place the last axle on-axle; with offsets it moves, and the reference stays within ~2 m + sum |a_i|.
+        a=np.column_stack([np.zeros(n), *[rng.uniform(-0.6, 0.6, n) * L[:, i] for i in range(1, N + 1)]]),
     )
 
 
@@ -93,10 +96,12 @@ def _angle_diff(a: float, b: float) -> float:
 
 
 def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Callable | None = None,
-                  feedforward: bool = False) -> AgreementReport:
+                  feedforward: bool = False, offsets: bool = False, offset_aware: bool = False) -> AgreementReport:
     """Compare the numba law (``kernel_law``, default the real one) with the lambdified derivation.
 
-    ``feedforward`` compares the ``bsrvh-ff`` variant, with a random reference curvature per state.
+    ``feedforward`` compares the ``bsrvh-ff`` variant, with a random reference curvature per state;
+    ``offsets`` an off-axle plant with random hitch offsets, under the published recursion or (``offset_aware``)
+    the offset-aware one.
 
     Angles (e_theta, e_h, e_psi) are compared modulo 2 pi; everything else directly.
     """
@@ -104,7 +109,7 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
     from analysis.model.kernel import chain_geometry
 
     law = numba_law if kernel_law is None else kernel_law
-    ref = compiled_law(N, feedforward)
+    ref = compiled_law(N, feedforward, offsets, offset_aware)
     inp = random_law_inputs(N, n_states, seed)
     names = ["e_y", "e_theta", "e_h", "delta_cmd", *[f"theta_dot_d{i}" for i in range(N + 1)]]
     for i in range(1, N + 1):
@@ -120,9 +125,12 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
         st, L, v0 = inp["state"][k], inp["L"][k], float(inp["v0"][k])
         g, pm, dm = inp["gains"][k], inp["psi_max"][k], float(inp["delta_max"][k])
         kr = float(inp["kr"][k]) if feedforward else 0.0
-        sym = ref(*st, inp["xr"][k], inp["yr"][k], inp["thr"][k], *((kr,) if feedforward else ()), v0, *L, *g, *pm, dm)
-        chain_geometry(st, L, v0, pos, vel, trig)
-        cmd = law(np.append(g, float(feedforward)), st, pos, vel, float(inp["xr"][k]), float(inp["yr"][k]),
+        a = inp["a"][k] if offsets else np.zeros(N + 1)
+        sym = ref(*st, inp["xr"][k], inp["yr"][k], inp["thr"][k], *((kr,) if feedforward else ()), v0, *L,
+                  *(a[1:] if offsets else ()), *g, *pm, dm)
+        chain_geometry(st, L, a, v0, pos, vel, trig)
+        cp = np.concatenate([g, [float(feedforward), float(offset_aware)], a[1:]])
+        cmd = law(cp, st, pos, vel, float(inp["xr"][k]), float(inp["yr"][k]),
                   float(inp["thr"][k]), kr, v0, L, True, np.concatenate([[0.0], np.sin(pm)]), math.tan(dm), errs, stage)
         num = [errs[0], errs[1], errs[2], cmd, *stage[0]]
         for i in range(1, N + 1):
@@ -136,16 +144,19 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
     return AgreementReport(N=N, n_states=n_states, seed=seed, per_quantity=worst)
 
 
-def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02) -> AgreementReport:
-    """Compare the numba Euler step with ``state + dt * rhs`` of :func:`derivations.kinematics.derive_chain`."""
+def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02,
+                   offsets: bool = False) -> AgreementReport:
+    """Compare the numba Euler step with ``state + dt * rhs`` of :func:`derivations.kinematics.derive_chain`
+    (on-axle, or ``offsets`` with random hitch offsets)."""
     import sympy as sp
 
     from derivations.kinematics import derive_chain
 
     from analysis.model.kernel import chain_geometry, euler_step
 
-    kin = derive_chain(N)
-    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L), list(kin.rhs), modules="math", cse=True)
+    kin = derive_chain(N, offsets)
+    offs = kin.a[1:] if offsets else ()
+    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L, *offs), list(kin.rhs), modules="math", cse=True)
     inp = random_law_inputs(N, n_states, seed)
     rng = np.random.default_rng(seed + 1)
     worst = 0.0
@@ -156,8 +167,9 @@ def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02
     for k in range(n_states):
         st, L, v0 = inp["state"][k], inp["L"][k], float(inp["v0"][k])
         delta = float(rng.uniform(-1.0, 1.0))
-        chain_geometry(st, L, v0, pos, vel, trig)
-        euler_step(st, L, v0, delta, dt, vel, trig, out)
-        ref = st + dt * np.array(f(*st, v0, delta, *L))
+        a = inp["a"][k] if offsets else np.zeros(N + 1)
+        chain_geometry(st, L, a, v0, pos, vel, trig)
+        euler_step(st, L, a, v0, delta, dt, vel, trig, out)
+        ref = st + dt * np.array(f(*st, v0, delta, *L, *(a[1:] if offsets else ())))
         worst = max(worst, float(np.max(np.abs(ref - out) / np.maximum(1.0, np.abs(ref)))))
     return AgreementReport(N=N, n_states=n_states, seed=seed, per_quantity={"euler_step": worst})

@@ -66,6 +66,7 @@ class _Compiled:
     R: ca.Function  # (x, kappa, p) -> saturation ratios
     D: ca.Function  # (x, kappa, p) -> delta_cmd (rad)
     step: ca.Function  # (x, kappa, p, dt) -> Euler map
+    J_step: ca.Function  # (x, kappa, p, dt) -> d(Euler map)/dx
     ratios_sx: ca.SX
 
 
@@ -74,8 +75,9 @@ _DT = sp.Symbol("dt", positive=True)
 
 
 @lru_cache(maxsize=None)
-def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False) -> _Compiled:
-    sym = closed_loop(N, reverse, actuator, feedforward)
+def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False, offsets: bool = False,
+             offset_aware: bool = False) -> _Compiled:
+    sym = closed_loop(N, reverse, actuator, feedforward, offsets, offset_aware)
     n = len(sym.state)
     x = ca.SX.sym("x", n)
     kappa = ca.SX.sym("kappa")
@@ -103,6 +105,7 @@ def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False) ->
         R=ca.Function("sat_ratios", [x, kappa, p], [cas(sym.ratios)]), ratios_sx=cas(sym.ratios),
         D=ca.Function("delta_cmd", [x, kappa, p], [cas(sym.delta_cmd)]),
         step=ca.Function("euler_map", [x, kappa, p, dts], [step]),
+        J_step=ca.Function("euler_jac", [x, kappa, p, dts], [ca.jacobian(step, x)]),
     )
 
 
@@ -110,6 +113,7 @@ def parameter_values(cfg: Config, sym: SymbolicClosedLoop) -> np.ndarray:
     """Numeric values of ``sym.params`` from a configuration (SI units, rad)."""
     v, lim, run = cfg.vehicle, cfg.limits, cfg.run
     vals = {"v0": run.v0_m_s, "L0": v.L0_m, **{f"L{i}": L for i, L in enumerate(v.L_m, start=1)},
+            **{f"a{i}": a for i, a in enumerate(v.hitch_offsets_m, start=1)},
             **dict(zip(gain_names(cfg.N), gain_vector(cfg))),
             **{f"psi_max{i}": math.radians(a) for i, a in enumerate(lim.psi_cmd_max_deg, start=1)},
             "delta_max": math.radians(lim.delta_max_deg),
@@ -125,7 +129,8 @@ class ClosedLoop:
     ----------
     cfg : Config
         Geometry, gains, limits, speed and actuator; ``cfg.run.reverse`` selects Eq. (14)'s travel heading and
-        ``cfg.bsrvh.feedforward`` the law (the paper's, or ``bsrvh-ff``).
+        ``cfg.bsrvh.feedforward`` the law (the paper's, or ``bsrvh-ff``). Nonzero ``vehicle.hitch_offsets_m`` (or
+        ``bsrvh.offset_aware``) compile the off-axle plant, with the law's recursion on-axle or offset-aware.
     steering_state : bool, optional
         Make the steering angle a state. Default: only when ``cfg.actuator.steering_lag_s > 0``. With
         ``steering_lag_s = 0`` and ``steering_state=True`` the lag is ``tau = dt``, whose Euler map is
@@ -137,6 +142,8 @@ class ClosedLoop:
     N : int
     feedforward : bool
         The ``bsrvh-ff`` law (curvature feed-forward).
+    offsets, offset_aware : bool
+        The off-axle plant is compiled (some ``a_i != 0``), and the law knows the offsets.
     sym : derivations.closed_loop.SymbolicClosedLoop
         The symbolic source.
     x, kappa : casadi.SX
@@ -160,7 +167,9 @@ class ClosedLoop:
         self.reverse = bool(cfg.run.reverse)
         self.actuator = "lag" if steering_state else "ideal"
         self.feedforward = bool(cfg.bsrvh.feedforward)
-        self._c = _compile(self.N, self.reverse, self.actuator, self.feedforward)
+        self.offset_aware = bool(cfg.bsrvh.offset_aware)
+        self.offsets = self.offset_aware or any(a != 0.0 for a in cfg.vehicle.hitch_offsets_m)
+        self._c = _compile(self.N, self.reverse, self.actuator, self.feedforward, self.offsets, self.offset_aware)
         self.sym = self._c.sym
         self.p = parameter_values(cfg, self.sym)
         self.x, self.kappa = self._c.x, self._c.kappa
@@ -219,6 +228,11 @@ class ClosedLoop:
         if a.ndim == 1:
             return np.array(self._c.step(a, kappa, self.p, h)).ravel()
         return np.array(self._c.step.map(a.shape[0])(a.T, kappa, self.p, h)).T
+
+    def euler_jacobian(self, x, kappa: float, dt: float | None = None) -> np.ndarray:
+        """AD Jacobian of the Euler map (:meth:`euler`) at one state, (n, n): the simulator's own linearisation."""
+        h = self.cfg.run.dt_s if dt is None else float(dt)
+        return np.array(self._c.J_step(np.asarray(x, dtype=float), kappa, self.p, h))
 
     def parameter_batch(self, **gains) -> np.ndarray:
         """Parameter vectors (B, P) with gains set by name to arrays of one shape (a gain grid), flattened."""

@@ -71,20 +71,21 @@ class Equilibrium:
                     omega_rad_s=self.omega_rad_s, u_N_m_s=self.u_N_m_s, radii_m=list(self.radii_m))
 
 
-def turn_parameters(cfg: Config, kappa: float = 0.0) -> list[float]:
-    """Arguments after ``R_N`` of the lambdified steady turn: ``kappa, v0, L0..LN`` and the gains."""
-    return [float(kappa), float(cfg.run.v0_m_s), float(cfg.vehicle.L0_m), *map(float, cfg.vehicle.L_m),
+def turn_parameters(cfg: Config, kappa: float = 0.0, offsets: bool = False) -> list[float]:
+    """Arguments after ``R_N`` of the lambdified steady turn: ``kappa, v0, L0..LN[, a1..aN]`` and the gains."""
+    offs = [float(a) for a in cfg.vehicle.hitch_offsets_m] if offsets else []
+    return [float(kappa), float(cfg.run.v0_m_s), float(cfg.vehicle.L0_m), *map(float, cfg.vehicle.L_m), *offs,
             *map(float, gain_vector(cfg))]
 
 
 @lru_cache(maxsize=None)
-def _turn_functions(N: int, reverse: bool, feedforward: bool = False) -> tuple:
-    law = bsrvh_law(N, reverse, feedforward)
+def _turn_functions(N: int, reverse: bool, feedforward: bool = False, offsets: bool = False) -> tuple:
+    law = bsrvh_law(N, reverse, feedforward, offsets, offsets)
     kin = law.kin
-    args_tail = (sp.Symbol("kappa", real=True), kin.v0, *kin.L, *law.gains)
+    args_tail = (sp.Symbol("kappa", real=True), kin.v0, *kin.L, *(kin.a[1:] if offsets else ()), *law.gains)
     turn, path_r = {}, None
     for sigma in (1, -1):
-        st = steady_turn(N, sigma, reverse, feedforward)
+        st = steady_turn(N, sigma, reverse, feedforward, offsets)
         targs = (st.R_N, *args_tail)
         turn[sigma] = sp.lambdify(targs, [list(st.R), list(st.psi[1:]), st.delta, st.omega, st.u_N, st.e_y, st.e_h],
                                   modules="numpy")
@@ -114,10 +115,11 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     if kappa == 0.0:
         return Equilibrium(kappa=0.0, x=tuple([0.0] * (N + 2)) + extra, psi_rad=tuple([0.0] * N), delta_rad=0.0,
                            omega_rad_s=0.0, e_y_m=0.0, e_theta_rad=0.0, e_h_rad=0.0, u_N_m_s=abs(v0))
-    turn, path_radius = _turn_functions(N, bool(cfg.run.reverse), bool(cfg.bsrvh.feedforward))
-    p = turn_parameters(cfg, kappa)
+    offsets = bool(getattr(model, "offsets", False))
+    turn, path_radius = _turn_functions(N, bool(cfg.run.reverse), bool(cfg.bsrvh.feedforward), offsets)
+    p = turn_parameters(cfg, kappa, offsets)
     target = 1.0 / abs(kappa)
-    reach = math.sqrt(sum(x * x for x in cfg.vehicle.L_m))  # R_0 at R_N = 0
+    reach = math.sqrt(max(sum(x * x - a * a for x, a in zip(cfg.vehicle.L_m, cfg.vehicle.hitch_offsets_m)), 1e-12))
     a = (cfg.bsrvh.K_soft + abs(v0)) / cfg.bsrvh.K_ct
     if cfg.bsrvh.feedforward:  # bsrvh-ff: the path radius is R_N itself
         lo, hi = 0.5 * target, 2.0 * target
@@ -148,9 +150,19 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
             raise ConfigError(f"curvature kappa = {kappa:g} 1/m: no unsaturated equilibrium; the steady turn needs "
                               f"|psi_{i}| = {math.degrees(abs(ps)):.1f} deg > psi_cmd_max = {pmax:g} deg")
     x = (float(e_y), 0.0, *psi[::-1]) + ((float(delta),) if model.steering_state else ())
+    if offsets and not model.offset_aware:
+        # the published recursion on an off-axle plant: no closed form; Newton from the offset-aware law's turn
+        # (the plant's turn geometry, R_{i-1}^2 = R_i^2 + L_i^2 - a_i^2, is checked in tests/test_offaxle.py)
+        x = tuple(float(v) for v in model.newton_equilibrium(kappa, np.array(x)))
+        ps = model.N + 2
+        psi = [x[2 + model.N - i] for i in range(1, model.N + 1)]
+        delta = float(model.delta_cmd(np.array(x), kappa)[0]) if not model.steering_state else x[ps]
+        e_y = x[0]
+        e_h = x[1] - math.atan(cfg.bsrvh.K_ct * e_y / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
+        R = ()
     res = model.f(np.array(x), kappa, saturated=False)
     if not np.all(np.abs(res) < 1e-9):
         raise RuntimeError(f"steady turn residual {res} (derivation inconsistent)")
     return Equilibrium(kappa=float(kappa), x=x, psi_rad=tuple(psi), delta_rad=float(delta), omega_rad_s=float(omega),
-                       e_y_m=float(e_y), e_theta_rad=0.0, e_h_rad=float(e_h), u_N_m_s=float(u_N),
+                       e_y_m=float(e_y), e_theta_rad=float(x[1]), e_h_rad=float(e_h), u_N_m_s=float(u_N),
                        radii_m=tuple(float(r) for r in R))

@@ -6,7 +6,8 @@ These are hand-written re-statements of :mod:`derivations.kinematics` for speed;
 State vector convention (used everywhere): ``state = [x0, y0, theta_0, ..., theta_N]`` with the
 tractor rear-axle centre in m and headings in rad. Trailer axle positions are not states: they are
 rebuilt along the hitch chain from the tractor position and the headings, so every L_i is exact.
-``L = [L_0, L_1, ..., L_N]`` in m.
+``L = [L_0, L_1, ..., L_N]`` in m; ``a = [0, a_1, ..., a_N]`` the hitch offsets in m (hitch ``i`` lies
+``a_i`` behind the axle of body ``i-1``; all zero: the paper's on-axle chain, computed exactly as before).
 
 numba is used (rather than vectorised numpy) because the simulation is a sequential loop with
 data-dependent termination and a windowed nearest-point search: compiled, one step costs well under
@@ -17,7 +18,7 @@ Examples
 --------
 >>> import numpy as np
 >>> pos = np.zeros((3, 2)); vel = np.zeros(3); trig = np.zeros((3, 2))
->>> chain_geometry(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), np.array([2.65, 2.5, 2.5]), -0.4, pos, vel, trig)
+>>> chain_geometry(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), np.array([2.65, 2.5, 2.5]), np.zeros(3), -0.4, pos, vel, trig)
 >>> pos[2].tolist(), vel.tolist()
 ([-5.0, 0.0], [-0.4, -0.4, -0.4])
 """
@@ -62,13 +63,15 @@ def wrap_angles(a) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray,
+def chain_geometry(state: np.ndarray, L: np.ndarray, a: np.ndarray, v0: float, pos: np.ndarray, vel: np.ndarray,
                    trig: np.ndarray) -> None:
-    """Axle positions, velocities and heading trigonometry of every body, in place.
+    """Axle positions, on-axle speeds and heading trigonometry of every body, in place.
 
-    ``pos[i] = (x_i, y_i)`` m with ``p_i = p_{i-1} - L_i (cos theta_i, sin theta_i)``;
-    ``vel[i] = v_i`` m/s with ``v_i = v_{i-1} cos psi_i``; ``trig[i] = (cos theta_i, sin theta_i)``.
-    ``cos psi_i`` is formed from the products of the heading trigonometry (no extra calls).
+    ``pos[i] = (x_i, y_i)`` m with ``p_i = p_{i-1} - a_i (cos theta_{i-1}, sin theta_{i-1}) - L_i (cos theta_i,
+    sin theta_i)``; ``vel[i] = v_i`` m/s with ``v_i = v_{i-1} cos psi_i`` (the on-axle speeds: the true speeds
+    when every ``a_i = 0``, and the published law's model of them otherwise; the off-axle speeds need the
+    steering, :func:`euler_step`); ``trig[i] = (cos theta_i, sin theta_i)``. ``cos psi_i`` is formed from the
+    products of the heading trigonometry (no extra calls).
     """
     n = L.shape[0] - 1
     pos[0, 0] = state[0]
@@ -81,8 +84,8 @@ def chain_geometry(state: np.ndarray, L: np.ndarray, v0: float, pos: np.ndarray,
         s = math.sin(state[2 + i])
         trig[i, 0] = c
         trig[i, 1] = s
-        pos[i, 0] = pos[i - 1, 0] - L[i] * c
-        pos[i, 1] = pos[i - 1, 1] - L[i] * s
+        pos[i, 0] = pos[i - 1, 0] - L[i] * c - a[i] * trig[i - 1, 0]
+        pos[i, 1] = pos[i - 1, 1] - L[i] * s - a[i] * trig[i - 1, 1]
         vel[i] = vel[i - 1] * (trig[i - 1, 0] * c + trig[i - 1, 1] * s)  # cos(theta_{i-1} - theta_i)
 
 
@@ -136,13 +139,31 @@ def steer(delta_cmd: float, delta_prev: float, delta_max: float, rate_dt: float,
 
 
 @njit(cache=True, error_model="numpy")
-def heading_rates(L: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig: np.ndarray,
+def heading_rates(L: np.ndarray, a: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig: np.ndarray,
                   out: np.ndarray) -> None:
-    """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place."""
+    """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place.
+
+    On-axle (every ``a_i = 0``): ``v_{i-1} sin(psi_i) / L_i`` with the speeds of :func:`chain_geometry`.
+    Off-axle: the hitch step of :func:`derivations.kinematics.derive_hitch_step` from the tractor back,
+    ``theta_i' = (v_{i-1} sin psi_i - a_i theta_{i-1}' cos psi_i) / L_i``,
+    ``v_i = v_{i-1} cos psi_i + a_i theta_{i-1}' sin psi_i``.
+    """
     n = L.shape[0] - 1
     out[0] = v0 / L[0] * math.tan(delta)
+    off = False
     for i in range(1, n + 1):
-        out[i] = vel[i - 1] / L[i] * sin_psi(trig, i)
+        if a[i] != 0.0:
+            off = True
+    if not off:
+        for i in range(1, n + 1):
+            out[i] = vel[i - 1] / L[i] * sin_psi(trig, i)
+        return
+    v = v0
+    for i in range(1, n + 1):
+        s = sin_psi(trig, i)
+        c = cos_psi(trig, i)
+        out[i] = (v * s - a[i] * out[i - 1] * c) / L[i]
+        v = v * c + a[i] * out[i - 1] * s
 
 
 @njit(cache=True, error_model="numpy")
@@ -155,18 +176,28 @@ def hitch_angles(state: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def euler_step(state: np.ndarray, L: np.ndarray, v0: float, delta: float, dt: float, vel: np.ndarray,
-               trig: np.ndarray, out: np.ndarray) -> None:
+def euler_step(state: np.ndarray, L: np.ndarray, a: np.ndarray, v0: float, delta: float, dt: float,
+               vel: np.ndarray, trig: np.ndarray, out: np.ndarray) -> None:
     """One explicit-Euler step of Section 3.2: tractor position and all headings, into ``out``.
 
-    ``vel`` and ``trig`` must come from :func:`chain_geometry` of ``state``.
+    ``vel`` and ``trig`` must come from :func:`chain_geometry` of ``state``; the rates are those of
+    :func:`heading_rates` (on-axle: the paper's formula, evaluated as before).
     """
     n = L.shape[0] - 1
     out[0] = state[0] + dt * v0 * trig[0, 0]
     out[1] = state[1] + dt * v0 * trig[0, 1]
-    out[2] = state[2] + dt * v0 / L[0] * math.tan(delta)
+    off = False
     for i in range(1, n + 1):
-        out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * sin_psi(trig, i)
+        if a[i] != 0.0:
+            off = True
+    if not off:  # the paper's chain, evaluated exactly as before the off-axle option
+        out[2] = state[2] + dt * v0 / L[0] * math.tan(delta)
+        for i in range(1, n + 1):
+            out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * sin_psi(trig, i)
+        return
+    heading_rates(L, a, v0, delta, vel, trig, out[2:])
+    for i in range(n + 1):
+        out[2 + i] = state[2 + i] + dt * out[2 + i]
 
 
 @njit(cache=True, error_model="numpy")

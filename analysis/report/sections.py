@@ -650,11 +650,17 @@ def _robust(ctx: Context) -> Section:
     return robust_section(ctx)
 
 
+def _robustness(ctx: Context) -> Section:
+    from analysis.report.robustness import robustness_section
+
+    return robustness_section(ctx)
+
+
 DISPLAY = ["configuration", "derivation", "tables", "equilibria", "linearization", "margins", "bounds", "roa", "robust",
-           "casadi"]
+           "robustness", "casadi"]
 #: Builders in execution order: everything the N = 3 worker does not feed comes first, so that the
 #: worker's result is waited for as late as possible.
 STEPS = [("configuration", config_section), ("derivation", _derivation), ("tables", _tables),
          ("linearization", _linearization), ("margins", _margins), ("bounds", _bounds), ("roa", _roa),
-         ("robust", _robust), ("equilibria", _equilibria), ("casadi", _casadi)]
+         ("robust", _robust), ("robustness", _robustness), ("equilibria", _equilibria), ("casadi", _casadi)]
 

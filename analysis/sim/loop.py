@@ -66,7 +66,7 @@ from numba import njit, prange
 from analysis.model.controllers import control
 from analysis.model.coordinates import project
 from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknifed, nearest_in_window, \
-    reference_point, scratch, sin_psi, steer
+    reference_point, scratch, sin_psi, steer, wrap
 
 __all__ = ["BatchOut", "COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING",
            "Reference", "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "metrics_record", "run", "run_batch",
@@ -84,7 +84,10 @@ class Model(NamedTuple):
     ``L = [L_0..L_N]`` (m), ``v0`` (m/s, negative in reverse), ``dt`` (s); ``code`` selects the controller
     (:data:`analysis.model.controllers.CONTROLLERS`), ``sin_psi_max`` (N+1, index 0 unused) and
     ``tan_delta_max`` are its limits; ``delta_max`` (rad), ``rate_dt`` (rad per step) and ``alpha`` (-) are the
-    actuator's (module docstring, step 5); ``rate_limited = False`` applies the command unchanged.
+    actuator's (module docstring, step 5); ``rate_limited = False`` applies the command unchanged. ``a = [0,
+    a_1..a_N]`` (m) are the hitch offsets (all zero: on-axle). With ``sensed`` the controller sees the state through
+    :func:`measure` with ``sense = [sigma_pos (m), sigma_theta, sigma_psi, b_pos (m), b_theta, b_psi, resolution]``
+    (rad) and the noise of run ``b`` seeded with ``seed + b``.
     """
 
     L: np.ndarray
@@ -98,6 +101,29 @@ class Model(NamedTuple):
     rate_dt: float
     alpha: float
     rate_limited: bool
+    a: np.ndarray
+    sense: np.ndarray
+    sensed: bool
+    seed: int
+
+
+@njit(cache=True, error_model="numpy")
+def measure(state: np.ndarray, sense: np.ndarray, out: np.ndarray) -> None:
+    """The state as the sensors give it (:class:`analysis.config.params.Sensing`), into ``out``.
+
+    Tractor pose with Gaussian noise and bias, hitch angles ``psi_i = theta_{i-1} - theta_i`` with noise, bias
+    and the encoder quantiser; the trailer headings are rebuilt from them. Draws from numba's generator (seeded
+    per run by the loop).
+    """
+    n = state.shape[0] - 3
+    out[0] = state[0] + sense[3] + (sense[0] * np.random.normal() if sense[0] > 0.0 else 0.0)
+    out[1] = state[1] + sense[3] + (sense[0] * np.random.normal() if sense[0] > 0.0 else 0.0)
+    out[2] = state[2] + sense[4] + (sense[1] * np.random.normal() if sense[1] > 0.0 else 0.0)
+    for i in range(1, n + 1):
+        psi = wrap(state[1 + i] - state[2 + i]) + sense[5] + (sense[2] * np.random.normal() if sense[2] > 0.0 else 0.0)
+        if sense[6] > 0.0:
+            psi = sense[6] * math.floor(psi / sense[6] + 0.5)
+        out[2 + i] = out[1 + i] - psi
 
 
 class Reference(NamedTuple):
@@ -220,33 +246,35 @@ _RECORDS = (Series, Metrics, Trace)
 
 
 @functools.lru_cache(maxsize=None)
-def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool):
+def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False):
     """The compiled loop for one combination of options (module docstring); memoised.
 
     Parameters
     ----------
     record : type
         :class:`Series`, :class:`Metrics` or :class:`Trace`.
-    exact, rate_limited, scaled, fixed : bool
-        ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``.
+    exact, rate_limited, scaled, fixed, sensed : bool
+        ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``, ``Model.sensed``.
 
     Returns
     -------
     numba dispatcher
-        ``run(model, ref, stop, command, cparams, state0, delta0, rec) -> (state, k, status, j, delta)`` as
-        :func:`run` (``inline="always"``: inlined where compiled code calls it).
+        ``run(model, ref, stop, command, cparams, state0, delta0, rec, index) -> (state, k, status, j, delta)`` as
+        :func:`run` (``inline="always"``: inlined where compiled code calls it); ``index`` is the run's number in
+        a batch (the sensing noise is seeded with ``model.seed + index``).
     """
     if record not in _RECORDS:
         raise TypeError(f"record: one of {[r.__name__ for r in _RECORDS]}, got {record!r}")
     full = record is Series
     metrics = record is Metrics
-    exact, rate_limited, scaled, fixed = bool(exact), bool(rate_limited), bool(scaled), bool(fixed)
+    exact, rate_limited, scaled, fixed, sensed = bool(exact), bool(rate_limited), bool(scaled), bool(fixed), bool(sensed)
 
     # The flags above are closure constants: numba prunes every `if` on them before typing. Every array
     # is taken out of its tuple here, once (module docstring).
     @njit(cache=True, error_model="numpy", inline="always")
-    def loop(model, ref, stop, command, cparams, state0, delta0, rec):
+    def loop(model, ref, stop, command, cparams, state0, delta0, rec, index):
         L = model.L
+        a_off = model.a
         v0 = model.v0
         dt = model.dt
         sin_psi_max = model.sin_psi_max
@@ -264,6 +292,9 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
         n = L.shape[0] - 1
         state = state0.copy()
         nxt, pos, vel, trig, errs, stage = scratch(state)
+        if sensed:
+            np.random.seed(model.seed + index)
+            meas, pos_m, vel_m, trig_m, _e, _s = scratch(state)
         if scaled:
             buf = np.full(command.delay + 1, command.delta_ref)
         s_end = ps[ps.shape[0] - 1]
@@ -274,16 +305,24 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             if fixed:
                 if k >= stop.kmax:
                     return state, k, TIMEOUT, j, delta_prev
-            chain_geometry(state, L, v0, pos, vel, trig)
+            chain_geometry(state, L, a_off, v0, pos, vel, trig)
             if k > 0 and jackknifed(trig, stop.cos_jk):
                 return state, k, JACKKNIFE, j, delta_prev
-            if exact:
-                xr, yr, thr = project(pos[n, 0], pos[n, 1], ref.curvature)
+            if sensed:  # the controller sees the measured state; the e_y recorded is the true one (below)
+                measure(state, model.sense, meas)
+                chain_geometry(meas, L, a_off, v0, pos_m, vel_m, trig_m)
+                c_state, c_pos, c_vel = meas, pos_m, vel_m
             else:
-                j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, ref.window, ref.step_max)
-                xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, ref.interpolate)
-            cmd = control(model.code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
+                c_state, c_pos, c_vel = state, pos, vel
+            if exact:
+                xr, yr, thr = project(c_pos[n, 0], c_pos[n, 1], ref.curvature)
+            else:
+                j = nearest_in_window(c_pos[n, 0], c_pos[n, 1], px, py, j, ref.window, ref.step_max)
+                xr, yr, thr = reference_point(c_pos[n, 0], c_pos[n, 1], px, py, pth, j, ref.interpolate)
+            cmd = control(model.code, cparams, c_state, c_pos, c_vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
                           model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
+            if sensed:
+                errs[0] = -math.sin(thr) * (pos[n, 0] - xr) + math.cos(thr) * (pos[n, 1] - yr)
             u = cmd
             if scaled:
                 buf[k % (command.delay + 1)] = command.delta_ref + command.gain * (cmd - command.delta_ref)
@@ -322,7 +361,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
                     return state, k, COMPLETED, j, delta_prev
                 if (k - 1) * dt >= stop.t_max or k >= stop.kmax or not math.isfinite(cmd):
                     return state, k, TIMEOUT, j, delta_prev
-            euler_step(state, L, v0, delta, dt, vel, trig, nxt)
+            euler_step(state, L, a_off, v0, delta, dt, vel, trig, nxt)
             state, nxt = nxt, state  # no copy
             delta_prev = delta
 
@@ -330,11 +369,11 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
 
 
 def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.ndarray, state0: np.ndarray,
-        delta0: float, rec: Series | Metrics | Trace) -> tuple:
+        delta0: float, rec: Series | Metrics | Trace, index: int = 0) -> tuple:
     """Simulate one run (module docstring) from ``state0 = [x0, y0, theta_0..N]`` (m, rad), ``delta0`` (rad).
 
     ``cparams`` is the controller's parameter vector; ``rec`` a :class:`Series` or :class:`Trace` with room for
-    ``stop.kmax`` samples, or a :class:`Metrics`.
+    ``stop.kmax`` samples, or a :class:`Metrics`; ``index`` seeds the sensing noise (``model.seed + index``).
 
     Returns
     -------
@@ -342,45 +381,52 @@ def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.
         ``(state, k, status, j, delta)``: the final state (a new array), the number of recorded samples, the
         status code, the last reference index and the last steering angle applied in an Euler step (rad).
     """
-    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed)
-    return loop(model, ref, stop, command, cparams, state0, float(delta0), rec)
+    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed)
+    return loop(model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
 
 
-#: The batch's specialisation: path reference, Eq. (28), plain command, completion / timeout / jackknife.
-_metrics_loop = step_loop(Metrics, False, True, False, False)
+@functools.lru_cache(maxsize=None)
+def batch_kernel(scaled: bool = False, sensed: bool = False):
+    """The parallel batch over runs for a command line (``Command.active``) and sensing (``Model.sensed``) option.
 
+    Path reference, Eq. (28) and completion / timeout / jackknife termination; the loop is inlined into the
+    ``prange`` body (module docstring). Memoised: each combination compiles once.
+    """
+    metrics_loop = step_loop(Metrics, False, True, bool(scaled), False, bool(sensed))
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j, o_state,
-           o_delta):
-    # outputs as separate arguments: writes into a tuple's arrays would be dropped here (module docstring)
-    n = model.L.shape[0] - 1
-    for b in prange(states0.shape[0]):
-        cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
-        rec = metrics_record(n)
-        last, k, status, j, d_last = _metrics_loop(model, ref, stop, command, cp, states0[b], deltas0[b], rec)
-        o_status[b] = status
-        o_steps[b] = k
-        o_sum[b] = rec.sum_ey2[0]
-        for i in range(1, n + 1):
-            o_psi[b, i - 1] = math.atan2(abs(rec.s_at[i]), rec.c_min[i])
-        o_dsat[b, :] = rec.dsat_max[1:]
-        o_j[b] = j
-        o_state[b, :] = last
-        o_delta[b] = d_last
+    @njit(cache=True, parallel=True, error_model="numpy")
+    def batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j,
+              o_state, o_delta):
+        # outputs as separate arguments: writes into a tuple's arrays would be dropped here (module docstring)
+        n = model.L.shape[0] - 1
+        for b in prange(states0.shape[0]):
+            cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
+            rec = metrics_record(n)
+            last, k, status, j, d_last = metrics_loop(model, ref, stop, command, cp, states0[b], deltas0[b], rec, b)
+            o_status[b] = status
+            o_steps[b] = k
+            o_sum[b] = rec.sum_ey2[0]
+            for i in range(1, n + 1):
+                o_psi[b, i - 1] = math.atan2(abs(rec.s_at[i]), rec.c_min[i])
+            o_dsat[b, :] = rec.dsat_max[1:]
+            o_j[b] = j
+            o_state[b, :] = last
+            o_delta[b] = d_last
+
+    return batch
 
 
 def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, states0: np.ndarray,
-              deltas0: np.ndarray, out: BatchOut) -> None:
+              deltas0: np.ndarray, out: BatchOut, command: Command = PLAIN) -> None:
     """:func:`run` with :class:`Metrics` for every row ``b`` of ``states0`` (B, N+3) and ``deltas0`` (B,), in
     parallel, into ``out`` (:class:`BatchOut`).
 
-    ``cparams`` (B, P) or (1, P): one parameter row per run or one for all. Path reference, Eq. (28), the plain
-    command and completion / timeout / jackknife termination only.
+    ``cparams`` (B, P) or (1, P): one parameter row per run or one for all. Path reference, Eq. (28) and
+    completion / timeout / jackknife termination only; ``command`` may delay the steering.
     """
     if ref.exact or not model.rate_limited or stop.fixed:
         raise ValueError("run_batch: path reference, rate-limited actuator and completion / timeout termination only")
-    _batch(model, ref, stop, PLAIN, cparams, states0, deltas0, *out)
+    batch_kernel(command.active, model.sensed)(model, ref, stop, command, cparams, states0, deltas0, *out)
 
 
 def trace(model: Model, ref: Reference, cparams: np.ndarray, state0: np.ndarray, steps: int,

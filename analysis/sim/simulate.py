@@ -39,9 +39,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from analysis.config.feasibility import InfeasiblePathWarning, infeasibility_warning
 from analysis.model.controllers import controller_spec
+from analysis.model.controllers.bsrvh import gains_end
 from analysis.model.kernel import wrap_angles
-from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, TIMEOUT, BatchOut, Model, Reference, Series, \
-    Stop, run, run_batch
+from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, TIMEOUT, BatchOut, Command, Model, Reference, \
+    Series, Stop, run, run_batch
 from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_series, steering_chatter
 from analysis.config.params import Config
 from analysis.errors import ConfigError
@@ -81,6 +82,7 @@ class SimSetup:
     alpha: float  # steering lag factor dt / actuator.steering_lag_s, or 1.0 without lag
     model: Model
     reference: Reference
+    command: Command = PLAIN  # the steering command line: actuator.steering_delay_s as a delay of whole steps
 
     @property
     def N(self) -> int:
@@ -90,17 +92,29 @@ class SimSetup:
 def loop_model(cfg: Config, code: int = 0) -> Model:
     """Vehicle, limits and actuator of ``cfg`` for the controller with dispatch ``code``, packed for the loop.
 
-    ``alpha = run.dt_s / actuator.steering_lag_s`` if the lag is positive, else 1.0 (Eq. (28)).
+    ``alpha = run.dt_s / actuator.steering_lag_s`` if the lag is positive, else 1.0 (Eq. (28)); the hitch
+    offsets ``vehicle.hitch_offsets_m`` and the ``[sensing]`` model (angles in rad).
     """
     lim = cfg.limits
     dt = float(cfg.run.dt_s)
     tau = float(cfg.actuator.steering_lag_s)
+    se = cfg.sensing
+    sense = np.array([se.noise_pos_m, math.radians(se.noise_heading_deg), math.radians(se.noise_hitch_deg),
+                      se.bias_pos_m, math.radians(se.bias_heading_deg), math.radians(se.bias_hitch_deg),
+                      math.radians(se.hitch_resolution_deg)], dtype=np.float64)
     return Model(L=np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=np.float64), v0=float(cfg.run.v0_m_s),
                  dt=dt, reverse=bool(cfg.run.reverse), code=int(code),
                  sin_psi_max=np.array([0.0, *np.sin(np.radians(lim.psi_cmd_max_deg))]),
                  tan_delta_max=math.tan(math.radians(lim.delta_max_deg)), delta_max=math.radians(lim.delta_max_deg),
                  rate_dt=math.radians(lim.delta_rate_max_deg_s) * dt, alpha=dt / tau if tau > 0.0 else 1.0,
-                 rate_limited=True)
+                 rate_limited=True, a=np.array([0.0, *cfg.vehicle.hitch_offsets_m], dtype=np.float64), sense=sense,
+                 sensed=bool(se.active), seed=int(se.seed))
+
+
+def delay_command(cfg: Config) -> Command:
+    """The command line of ``actuator.steering_delay_s``: a delay of ``round(T_d / dt)`` steps, or :data:`PLAIN`."""
+    steps = int(round(cfg.actuator.steering_delay_s / cfg.run.dt_s))
+    return Command(1.0, 0.0, steps, True) if steps > 0 else PLAIN
 
 
 def preview_curvature(path: ReferencePath, length_m: float) -> np.ndarray:
@@ -145,19 +159,21 @@ def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh"
     t_max = min(cfg.run.t_max_s, cfg.run.t_max_factor * path.length / abs(cfg.run.v0_m_s))
     step_max = float(np.max(np.hypot(np.diff(path.x), np.diff(path.y))))
     cparams = spec.pack(cfg)
+    ff = spec.code == 0 and bool(cparams[gains_end(cfg.N)])
     kappa = path.kappa
-    if spec.code == 0 and cparams[-1] and cfg.bsrvh.kappa_preview_m > 0.0:
+    if ff and cfg.bsrvh.kappa_preview_m > 0.0:
         kappa = preview_curvature(path, cfg.bsrvh.kappa_preview_m)
     ref = Reference(x=path.x, y=path.y, theta=path.theta, s=path.s, kappa=kappa,
                     window=int(cfg.run.window_points), step_max=step_max,
                     interpolate=bool(cfg.run.interpolate_reference), exact=False, curvature=0.0)
-    name = ("bsrvh-ff" if cparams[-1] else "bsrvh") if spec.code == 0 else spec.name  # the BS-RVH law actually run
+    name = ("bsrvh-ff" if ff else "bsrvh") if spec.code == 0 else spec.name  # the BS-RVH law actually run
     return SimSetup(
         cfg=cfg, path=path, controller=name, code=spec.code, cparams=cparams, L=m.L, v0=m.v0, dt=m.dt,
         reverse=m.reverse, sin_psi_max=m.sin_psi_max, tan_delta_max=m.tan_delta_max, delta_max=m.delta_max,
         delta_rate_max=math.radians(cfg.limits.delta_rate_max_deg_s),
         psi_jk=math.radians(cfg.limits.psi_jackknife_deg), step_max=step_max, c_succ=float(cfg.run.c_succ_pct),
         t_max=float(t_max), window=ref.window, interpolate=ref.interpolate, alpha=m.alpha, model=m, reference=ref,
+        command=delay_command(cfg),
     )
 
 
@@ -175,7 +191,7 @@ def default_initial_state(setup: SimSetup) -> np.ndarray:
     """
     p = setup.path
     th = p.theta[0] + (math.pi if setup.reverse else 0.0)
-    reach = float(np.sum(setup.L[1:]))
+    reach = float(np.sum(setup.L[1:]) + np.sum(setup.model.a[1:]))  # straight chain: L_i and a_i in line
     x0 = p.x[0] + reach * math.cos(th)
     y0 = p.y[0] + reach * math.sin(th)
     return np.array([x0, y0, *([th] * (setup.N + 1))], dtype=np.float64)
@@ -222,9 +238,10 @@ class SimResult:
         out = np.zeros((th.shape[0], L.shape[0], 2))
         out[:, 0, 0] = self.state[:, 0]
         out[:, 0, 1] = self.state[:, 1]
+        a = self.setup.model.a
         for i in range(1, L.shape[0]):
-            out[:, i, 0] = out[:, i - 1, 0] - L[i] * np.cos(th[:, i])
-            out[:, i, 1] = out[:, i - 1, 1] - L[i] * np.sin(th[:, i])
+            out[:, i, 0] = out[:, i - 1, 0] - L[i] * np.cos(th[:, i]) - a[i] * np.cos(th[:, i - 1])
+            out[:, i, 1] = out[:, i - 1, 1] - L[i] * np.sin(th[:, i]) - a[i] * np.sin(th[:, i - 1])
         return out
 
     @property
@@ -289,7 +306,7 @@ def simulate(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh", 
         raise ConfigError(f"delta0 = {delta0!r}: must be finite, within +-delta_max = {math.degrees(setup.delta_max):g} deg")
     stop = _stop(setup)
     rec = Series.empty(stop.kmax, setup.N)
-    _, k, status, _, _ = run(setup.model, setup.reference, stop, PLAIN, setup.cparams, s0, float(delta0), rec)
+    _, k, status, _, _ = run(setup.model, setup.reference, stop, setup.command, setup.cparams, s0, float(delta0), rec)
     p = setup.path
     st = rec.stage[:k]
     # views into the preallocated buffers (no copies): the result owns them
@@ -363,8 +380,9 @@ def simulate_batch(cfg: Config, path: ReferencePath | str, initial_states: np.nd
     """
     setup = make_setup(cfg, path, controller)
     cp = setup.cparams[None, :] if cparams is None else np.ascontiguousarray(np.atleast_2d(cparams), dtype=np.float64)
-    if setup.code == 0 and cp.shape[1] == setup.cparams.size - 1:  # BS-RVH gain rows without the law flag
-        cp = np.ascontiguousarray(np.column_stack([cp, np.full(cp.shape[0], setup.cparams[-1])]))
+    g_end = gains_end(setup.N)
+    if setup.code == 0 and cp.shape[1] == g_end:  # BS-RVH gain rows without the law flags: the setup's
+        cp = np.ascontiguousarray(np.column_stack([cp, np.repeat(setup.cparams[None, g_end:], cp.shape[0], axis=0)]))
     if cp.shape[1] != setup.cparams.size or not np.all(np.isfinite(cp)):
         raise ConfigError(f"cparams: must be finite with {setup.cparams.size} columns for {setup.controller}")
     if initial_states is None:
@@ -380,7 +398,7 @@ def simulate_batch(cfg: Config, path: ReferencePath | str, initial_states: np.nd
     d0 = np.zeros(B) if deltas0 is None else np.asarray(deltas0, dtype=np.float64).reshape(B)
     out = BatchOut.empty(B, setup.N)
     p = setup.path
-    run_batch(setup.model, setup.reference, _stop(setup), cp, np.ascontiguousarray(states), d0, out)
+    run_batch(setup.model, setup.reference, _stop(setup), cp, np.ascontiguousarray(states), d0, out, setup.command)
     return BatchResult(setup=setup, status=out.status, steps=out.steps, rmse_y_m=np.sqrt(out.sum_ey2 / out.steps),
                        psi_max_deg=np.degrees(out.psi_max), completion_pct=p.s[out.j] / p.length * 100.0,
                        saturation_residual_max=out.dsat_max, final_state=out.state, final_delta=out.delta)
