@@ -112,8 +112,9 @@ class SymbolicClosedLoop:
     params : tuple of sympy.Symbol
         Numeric parameters of every expression, named by :attr:`param_names`.
     param_names : tuple of str
-        ``v0, L0..LN[, a1..aN], K_ct, K_soft, K_head, K_psi1..K_psiN, psi_max1..psi_maxN, delta_max`` and,
-        with the lag actuator, ``tau_delta, delta_rate_max`` (the offsets ``a_i`` with ``offsets`` only).
+        ``v0, L0..LN[, a1..aN][, alpha0..alphaN], K_ct, K_soft, K_head, K_psi1..K_psiN, psi_max1..psi_maxN,
+        delta_max[, v_ratio]`` and, with the lag actuator, ``tau_delta, delta_rate_max`` (the offsets with
+        ``offsets``, the slip angles with ``slip``, the speed ratio with ``speed_mismatch`` only).
     absolute_state, absolute_rhs : tuple, sympy.Matrix
         The simulator's state and its time derivative for steering angle ``law.kin.delta``.
     """
@@ -136,6 +137,8 @@ class SymbolicClosedLoop:
     absolute_state: tuple
     absolute_rhs: sp.Matrix
     offsets: bool = False
+    speed_mismatch: bool = False
+    slip: bool = False
 
     @property
     def offset_aware(self) -> bool:
@@ -178,7 +181,8 @@ class SymbolicClosedLoop:
 
 @lru_cache(maxsize=None)
 def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False,
-                offsets: bool = False, offset_aware: bool = False) -> SymbolicClosedLoop:
+                offsets: bool = False, offset_aware: bool = False, speed_mismatch: bool = False,
+                slip: bool = False) -> SymbolicClosedLoop:
     """Build the closed loop of ``N`` trailers under BS-RVH or ``bsrvh-ff`` (module docstring).
 
     Parameters
@@ -194,6 +198,12 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
         ``kr`` is the path's, ``kappa``.
     offsets, offset_aware : bool
         Off-axle hitches in the plant, and a law that knows them (:func:`derivations.bsrvh.bsrvh_law`).
+    speed_mismatch : bool
+        The law assumes the speed ``v_ratio v0`` (parameter ``v_ratio``, after ``delta_max``): every ``v0`` of the
+        law is replaced by it, the plant keeps ``v0``.
+    slip : bool
+        Kinematic lateral slip ``alpha0..alphaN`` (rad) in the plant (:func:`derivations.kinematics.derive_chain`);
+        the law does not know it. Parameters after the offsets.
 
     Raises
     ------
@@ -218,33 +228,41 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
     to_err = {kin.x0: p0[0], kin.y0: p0[1], **{kin.theta[i]: th[i] for i in range(N + 1)},
               law.xr: 0, law.yr: 0, law.thr: 0, **({law.kr: kappa} if feedforward else {})}
 
+    v_ratio = sp.Symbol("v_ratio", positive=True)
+    assumed = {kin.v0: v_ratio * kin.v0} if speed_mismatch else {}
     u0 = kin.L[0] * law.theta_dot_d[0] / kin.v0
     free: dict = {}  # z_bar[i] -> z[i] with every inner stage's z_bar already replaced (rear to front)
     for i in range(N, 0, -1):
         free[law.z_bar[i]] = xreplace_keep_sat(law.z[i], free)
-    delta_free_abs = sp.atan(xreplace_keep_sat(u0, free))
+    delta_free_abs = xreplace_keep_sat(sp.atan(xreplace_keep_sat(u0, free)), assumed)
+    delta_cmd_abs = xreplace_keep_sat(law.delta_cmd, assumed)
 
+    from .kinematics import derive_chain
+
+    plant = derive_chain(N, offsets, True) if slip else kin  # the same state, positions and symbols as the law's
     q = sp.Matrix(kin.state)
-    p_dot = kin.positions[N].jacobian(q) * kin.rhs
+    p_dot = kin.positions[N].jacobian(q) * plant.rhs
 
     def chain(delta):
         """Error-coordinate chain kinematics for steering angle ``delta`` (absolute coordinates or a symbol)."""
-        rhs = xreplace_keep_sat(kin.rhs, {kin.delta: delta})
+        rhs = xreplace_keep_sat(plant.rhs, {kin.delta: delta})
         pd = xreplace_keep_sat(p_dot, {kin.delta: delta})
         s_dot = pd[0] / (1 - kappa * e_y)
         f = [pd[1], kappa * s_dot - rhs[2 + N], *[rhs[2 + i - 1] - rhs[2 + i] for i in range(N, 0, -1)]]
         return list(xreplace_keep_sat(sp.Matrix(f), to_err))
 
-    delta_sat = xreplace_keep_sat(law.delta_cmd, to_err)
+    delta_sat = xreplace_keep_sat(delta_cmd_abs, to_err)
     delta_free = xreplace_keep_sat(delta_free_abs, to_err)
 
-    ratios = [law.z[i] / sp.sin(law.psi_max[i]) for i in range(1, N + 1)]
-    ratios.append(u0 / sp.tan(law.delta_max))
-    params = [kin.v0, *kin.L, *(kin.a[1:] if offsets else ()), *law.gains, *law.psi_max[1:], law.delta_max]
+    ratios = [xreplace_keep_sat(law.z[i] / sp.sin(law.psi_max[i]), assumed) for i in range(1, N + 1)]
+    ratios.append(xreplace_keep_sat(u0 / sp.tan(law.delta_max), assumed))
+    params = [kin.v0, *kin.L, *(kin.a[1:] if offsets else ()), *(plant.alpha if slip else ()), *law.gains,
+              *law.psi_max[1:], law.delta_max,
+              *((v_ratio,) if speed_mismatch else ())]
     state = [e_y, e_th, *[psi[i] for i in range(N, 0, -1)]]
     if actuator == "ideal":
         u = kin.delta
-        f_sat, f_free, f_open = chain(law.delta_cmd), chain(delta_free_abs), chain(u)
+        f_sat, f_free, f_open = chain(delta_cmd_abs), chain(delta_free_abs), chain(u)
     else:
         d = sp.Symbol("delta", real=True)
         tau, rate = sp.Symbol("tau_delta", positive=True), sp.Symbol("delta_rate_max", positive=True)
@@ -260,5 +278,5 @@ def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforwa
                               f_sat=sp.Matrix(f_sat), f_free=sp.Matrix(f_free), f_open=sp.Matrix(f_open),
                               delta_cmd=delta_sat, delta_cmd_free=delta_free,
                               ratios=xreplace_keep_sat(sp.Matrix(ratios), to_err), params=tuple(params),
-                              param_names=names, absolute_state=kin.state, absolute_rhs=kin.rhs,
-                              offsets=bool(offsets))
+                              param_names=names, absolute_state=kin.state, absolute_rhs=plant.rhs,
+                              offsets=bool(offsets), speed_mismatch=bool(speed_mismatch), slip=bool(slip))

@@ -14,6 +14,14 @@ general (:func:`derive_hitch_step`),
 On-axle (``offsets=False``) the velocities and heading rates depend on the state only; off-axle they
 also depend on the tractor's rate ``v0 tan(delta) / L0``, through ``theta_{i-1}'``.
 
+Kinematic lateral slip (``slip=True``): the velocity of axle ``i`` (the tractor's rear axle, ``i = 0``, and each
+trailer axle) makes the angle ``alpha_i`` with the body's heading, ``n_i . p_i' = tan(alpha_i) h_i . p_i'``
+instead of 0; the steered front axle keeps no slip (its slip is a steering-angle offset). With slip the
+tractor turns at ``v0 (tan(delta) - tan(alpha_0)) / L0``. A tyre-force model is left out: it needs masses,
+inertias and cornering stiffnesses the paper does not give, and at the paper's 0.25-0.4 m/s the lateral
+accelerations (under 0.01 g on its paths) keep every slip angle far below a degree; a constant or random slip
+angle is the kinematic stand-in for terrain, load and tyre wear.
+
 Units: lengths in m, angles in rad, velocities in m/s, rates in rad/s.
 
 Examples
@@ -65,6 +73,9 @@ class ChainKinematics:
     a : tuple
         ``(0, a_1, ..., a_N)``: hitch offsets behind the axle of the body in front, m (symbols ``a1..aN``
         when ``offsets``, else zeros).
+    alpha : tuple
+        ``(alpha_0, ..., alpha_N)``: lateral slip angles of the axles, rad (symbols ``alpha0..alphaN`` when
+        ``slip``, else zeros).
     positions : tuple of sympy.Matrix
         Axle-centre position of each body, m, as functions of ``x0, y0, theta``.
     velocities : tuple of sympy.Expr
@@ -93,11 +104,17 @@ class ChainKinematics:
     state: tuple
     rhs: sp.Matrix
     a: tuple = ()
+    alpha: tuple = ()
 
     @property
     def offsets(self) -> bool:
         """Whether the hitch offsets ``a_i`` are symbols (off-axle geometry)."""
         return any(isinstance(x, sp.Symbol) for x in self.a)
+
+    @property
+    def slip(self) -> bool:
+        """Whether the slip angles ``alpha_i`` are symbols."""
+        return any(isinstance(x, sp.Symbol) for x in self.alpha)
 
 
 @dataclass(frozen=True)
@@ -106,6 +123,8 @@ class HitchStep:
 
     ``v_prev`` (m/s) and ``w_prev`` (rad/s) are the speed and heading rate of body ``i-1``, ``psi`` the hitch
     angle, ``L`` and ``a`` the trailer length and hitch offset (m); ``v`` and ``w`` body ``i``'s speed and rate.
+    With ``slip``: ``l_prev`` (m/s) is the lateral velocity of body ``i-1``'s axle and ``alpha`` the slip angle
+    of trailer ``i``'s axle (rad), whose lateral velocity is then ``v tan(alpha)``.
     """
 
     v_prev: sp.Symbol
@@ -115,19 +134,24 @@ class HitchStep:
     a: sp.Symbol
     v: sp.Expr
     w: sp.Expr
+    l_prev: sp.Symbol | None = None
+    alpha: sp.Symbol | None = None
 
-    def at(self, v_prev, w_prev, psi, L, a) -> tuple:
+    def at(self, v_prev, w_prev, psi, L, a, l_prev=0, alpha=0) -> tuple:
         """``(v_i, theta_i')`` with the step's symbols replaced by the given expressions."""
         rule = {self.v_prev: v_prev, self.w_prev: w_prev, self.psi: psi, self.L: L, self.a: a}
+        if self.l_prev is not None:
+            rule.update({self.l_prev: l_prev, self.alpha: alpha})
         return self.v.xreplace(rule), self.w.xreplace(rule)
 
 
 @lru_cache(maxsize=None)
-def derive_hitch_step() -> HitchStep:
+def derive_hitch_step(slip: bool = False) -> HitchStep:
     """Derive one hitch from geometry and the trailer axle's no-slip constraint, in the front body's frame.
 
-    The hitch point moves with ``v_prev h - a w_prev n`` (``h``, ``n``: heading and left normal of body
-    ``i-1``); the trailer axle ``L`` behind it along ``h_i`` has no velocity along ``n_i``.
+    The hitch point moves with ``v_prev h + l_prev n - a w_prev n`` (``h``, ``n``: heading and left normal of
+    body ``i-1``; ``l_prev = 0`` without slip); the trailer axle ``L`` behind it along ``h_i`` has no velocity
+    along ``n_i`` (with ``slip``: the velocity ``tan(alpha)`` times its longitudinal one).
 
     Examples
     --------
@@ -140,17 +164,21 @@ def derive_hitch_step() -> HitchStep:
     v_prev, w_prev, psi, w = sp.symbols("v_prev w_prev psi w", real=True)
     L = sp.Symbol("L", positive=True)
     a = sp.Symbol("a", real=True)
+    l_prev, alpha = (sp.Symbol("l_prev", real=True), sp.Symbol("alpha", real=True)) if slip else (None, None)
     # body i-1 at heading 0 (its frame), trailer i at heading -psi
     hitch_vel = v_prev * heading_unit(sp.Integer(0)) - a * w_prev * normal_unit(sp.Integer(0))
+    if slip:
+        hitch_vel = hitch_vel + l_prev * normal_unit(sp.Integer(0))
     axle_vel = hitch_vel - L * w * normal_unit(-psi)  # d/dt of (hitch - L h(theta_i)), theta_i' = w
-    rate = sp.solve(axle_vel.dot(normal_unit(-psi)), w)[0]
+    lateral = axle_vel.dot(normal_unit(-psi)) - (sp.tan(alpha) * axle_vel.dot(heading_unit(-psi)) if slip else 0)
+    rate = sp.solve(lateral, w)[0]
     speed = sp.simplify(axle_vel.dot(heading_unit(-psi)).subs(w, rate))
     return HitchStep(v_prev=v_prev, w_prev=w_prev, psi=psi, L=L, a=a, v=sp.expand(sp.trigsimp(speed)),
-                     w=sp.factor(sp.expand(rate)))
+                     w=sp.factor(sp.expand(rate)), l_prev=l_prev, alpha=alpha)
 
 
 @lru_cache(maxsize=None)
-def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
+def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKinematics:
     """Derive the chain kinematics for ``N >= 1`` trailers from geometry and no-slip.
 
     Parameters
@@ -160,6 +188,9 @@ def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
     offsets : bool
         Off-axle hitches: hitch ``i`` is ``a_i`` behind the axle of body ``i-1`` (symbols ``a1..aN``, m, either
         sign). ``False`` is the paper's on-axle chain, ``a_i = 0``.
+    slip : bool
+        Kinematic lateral slip ``alpha_0..alpha_N`` (rad) of the tractor's rear axle and of every trailer axle
+        (module docstring).
 
     Returns
     -------
@@ -179,6 +210,7 @@ def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
     delta = sp.Symbol("delta", real=True)
     L = tuple(sp.Symbol(f"L{i}", positive=True) for i in range(N + 1))
     a = (sp.Integer(0), *((sp.Symbol(f"a{i}", real=True) if offsets else sp.Integer(0)) for i in range(1, N + 1)))
+    alpha = tuple(sp.Symbol(f"alpha{i}", real=True) if slip else sp.Integer(0) for i in range(N + 1))
     th_f = [sp.Function(f"theta{i}", real=True)(t) for i in range(N + 1)]
     x0_f = sp.Function("x0", real=True)(t)
     y0_f = sp.Function("y0", real=True)(t)
@@ -194,7 +226,8 @@ def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
     th_dots = [sp.Symbol(f"thd{i}", real=True) for i in range(N + 1)]
     vel_rear = sp.Matrix([xd, yd])
     sol = sp.solve(
-        [vel_rear.dot(normal_unit(th_f[0])), vel_rear.dot(heading_unit(th_f[0])) - v0], [xd, yd], dict=True
+        [vel_rear.dot(normal_unit(th_f[0])) - v0 * sp.tan(alpha[0]), vel_rear.dot(heading_unit(th_f[0])) - v0],
+        [xd, yd], dict=True
     )[0]
     vel_rear = vel_rear.subs(sol)
     vel_front = vel_rear + L[0] * th_dots[0] * normal_unit(th_f[0])
@@ -205,7 +238,8 @@ def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
     vels_f = [vel_rear.dot(heading_unit(th_f[0]))]
     for i in range(1, N + 1):
         p_dot = pos_f[i].diff(t).subs(th_f[i].diff(t), th_dots[i]).subs(subs_dot)
-        constraint = sp.expand(p_dot.dot(normal_unit(th_f[i])))  # linear in theta_i'
+        constraint = sp.expand(p_dot.dot(normal_unit(th_f[i]))  # linear in theta_i'
+                               - sp.tan(alpha[i]) * p_dot.dot(heading_unit(th_f[i])))
         coeff = sp.trigsimp(sp.factor(constraint.coeff(th_dots[i])))  # -L_i (sin^2 + cos^2)
         rate_i = sp.expand(-constraint.subs(th_dots[i], 0) / coeff)
         subs_dot[th_f[i].diff(t)] = rate_i
@@ -244,4 +278,5 @@ def derive_chain(N: int, offsets: bool = False) -> ChainKinematics:
         state=(x0s, y0s, *ths),
         rhs=rhs,
         a=a,
+        alpha=alpha,
     )

@@ -39,7 +39,7 @@ def _rates(q: np.ndarray, delta: float | None, cfg: Config) -> tuple[np.ndarray,
         delta = bsrvh_law(pack_bsrvh(cfg), state, pos, vel, pos[n, 0], 0.0, 0.0, 0.0, v0, L, bool(cfg.run.reverse), spm,
                           tdm, np.zeros(3), np.zeros((5, n + 1)))
     out = np.empty(n + 1)
-    heading_rates(L, np.zeros(n + 1), v0, float(delta), vel, trig, out)
+    heading_rates(L, np.zeros(n + 1), np.zeros(n + 1), v0, float(delta), vel, trig, out)
     return np.concatenate([[v0 * trig[0, 1]], out]), float(delta)
 
 

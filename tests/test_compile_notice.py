@@ -25,3 +25,16 @@ def test_notice_on_an_empty_cache_only(tmp_path):
     quiet = subprocess.run([sys.executable, "-m", "analysis", "-q", "config", "--dump"], capture_output=True,
                            text=True, cwd=ROOT, env=env, timeout=600)
     assert NOTICE not in quiet.stderr
+
+
+def test_bad_input_on_an_empty_cache_is_one_line(tmp_path):
+    """The notice waits for valid input: a bad configuration on a fresh machine still gets one line and exit 2
+    (it printed the notice first, two lines, before the notice was deferred)."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[run]\ndt = 0.02\n", encoding="utf-8")
+    argv = [sys.executable, "-m", "analysis", "simulate", "--path", "straight", "--config", str(bad)]
+    res = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, env=env, timeout=600)
+    assert res.returncode == 2
+    assert res.stderr.splitlines() == [res.stderr.strip()] and "run.dt: unknown key" in res.stderr

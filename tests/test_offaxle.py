@@ -7,6 +7,7 @@ is the published one (``bsrvh.offset_aware = false``) or the offset-aware invers
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -28,6 +29,11 @@ from derivations.kinematics import derive_chain, derive_hitch_step
 KAPPA_C = 1.0 / 15.5
 #: Off-axle geometry of the plant-geometry checks: a tow hitch behind axle 0, a fifth wheel ahead of axle 1 (m).
 OFFSETS = [0.4, -0.3]
+
+
+def _no_slip(fn, N: int) -> tuple:
+    """The ``tan_alpha`` argument (zeros: no slip) of a kernel function whose signature has one, else nothing."""
+    return (np.zeros(N + 1),) if "tan_alpha" in inspect.signature(fn.py_func).parameters else ()
 
 
 def offset_cfg(offsets=OFFSETS, feedforward: bool = False, offset_aware: bool = False):
@@ -184,7 +190,7 @@ def test_plant_turn_geometry_offaxle(unaware_turn):
     v0 = cfg.run.v0_m_s
     chain_geometry(state, L, a, v0, pos, vel, trig)
     assert np.max(np.abs(pos - p)) < 1e-12
-    heading_rates(L, a, v0, eq.delta_rad, vel, trig, rates)
+    heading_rates(L, a, *_no_slip(heading_rates, N), v0, eq.delta_rad, vel, trig, rates)
     assert np.max(np.abs(rates - rates[0])) < 1e-12
     assert abs(abs(rates[0]) - abs(v0) / R[0]) < 1e-12
     assert abs(R[0] - L[0] / abs(math.tan(eq.delta_rad))) < 1e-9
@@ -193,28 +199,32 @@ def test_plant_turn_geometry_offaxle(unaware_turn):
 
 
 def test_plant_turn_is_rigid_rotation_in_euler_steps(unaware_turn):
-    """From the equilibrium, 500 numba Euler steps (dt = 0.02 s) at the equilibrium steering keep every hitch
-    angle (drift < 1e-6 rad) and circle the centre: the tractor's radius grows only by Euler's tangent step,
-    R_0(n)^2 = R_0^2 + n (v0 dt)^2 (within 1e-5 m)."""
+    """From the equilibrium, 500 numba Euler steps (dt = 0.02 s) at the equilibrium steering are one rigid rotation
+    repeated: the hitch angles stay put (< 1e-12 rad) and every axle keeps its distance (< 1e-9 m) from one fixed
+    centre, the fixed point of the first step's rigid motion, which lies within one step |v0 dt| of the
+    continuous-time centre (0, 1/kappa)."""
     cfg, model, eq, L, a = unaware_turn
     N = cfg.N
+    v0, dt = cfg.run.v0_m_s, cfg.run.dt_s
     th, p = absolute_chain(np.array(eq.x), L, a)
-    c = np.array([0.0, 1.0 / KAPPA_C])
     state = np.array([p[0, 0], p[0, 1], *th])
-    R0 = np.linalg.norm(p - c, axis=1)
     pos, vel, trig, nxt = np.empty((N + 1, 2)), np.empty(N + 1), np.empty((N + 1, 2)), np.empty(N + 3)
-    for _ in range(500):
-        chain_geometry(state, L, a, cfg.run.v0_m_s, pos, vel, trig)
-        euler_step(state, L, a, cfg.run.v0_m_s, eq.delta_rad, cfg.run.dt_s, vel, trig, nxt)
+    track = []
+    for _ in range(501):
+        chain_geometry(state, L, a, v0, pos, vel, trig)
+        track.append((state.copy(), pos.copy()))
+        euler_step(state, L, a, *_no_slip(euler_step, N), v0, eq.delta_rad, dt, vel, trig, nxt)
         state = nxt.copy()
-    chain_geometry(state, L, a, cfg.run.v0_m_s, pos, vel, trig)
-    psi = state[2:-1] - state[3:]
-    assert np.max(np.abs(psi - (th[:-1] - th[1:]))) < 1e-6
-    # explicit Euler moves the tractor along its tangent: R_0^2 grows by (v0 dt)^2 per step, the rest is rigid
-    n, h = 500, cfg.run.v0_m_s * cfg.run.dt_s
-    assert abs(np.linalg.norm(pos[0] - c) - math.sqrt(R0[0] ** 2 + n * h * h)) < 1e-5
-    assert np.max(np.abs(np.linalg.norm(pos - c, axis=1) - R0)) < 2e-3
-    assert abs(state[2] - th[0]) > 0.2  # it did turn (~14 deg)
+    (s0, q0), (s1, q1) = track[0], track[1]
+    phi = s1[2] - s0[2]
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+    centre = np.linalg.solve(np.eye(2) - rot, q1[0] - rot @ q0[0])  # q1 = c + rot (q0 - c)
+    assert np.linalg.norm(centre - [0.0, 1.0 / KAPPA_C]) < abs(v0 * dt)
+    radii0 = np.linalg.norm(q0 - centre, axis=1)
+    for st, q in track[1:]:
+        assert np.max(np.abs((st[2:-1] - st[3:]) - (th[:-1] - th[1:]))) < 1e-12
+        assert np.max(np.abs(np.linalg.norm(q - centre, axis=1) - radii0)) < 1e-9
+    assert abs(track[-1][0][2] - th[0]) > 0.2  # it did turn (~14 deg)
 
 
 def test_offset_aware_ff_removes_the_steady_offset():
@@ -232,10 +242,9 @@ def test_offset_aware_ff_removes_the_steady_offset():
     assert abs(ClosedLoop(offset_cfg([0.0, 0.0], feedforward=True)).equilibrium(KAPPA_C).e_y_m) < 1e-12
 
 
-@pytest.mark.xfail(strict=False, reason="Equilibrium.omega_rad_s / u_N_m_s of the Newton branch (published law, "
-                                        "off-axle plant) are the offset-aware closed form's, not the Newton turn's")
 def test_unaware_equilibrium_reports_its_own_turn_rate(unaware_turn):
-    """The Equilibrium's omega and u_N are those of its own steady turn: |v0| / R_0 and |v0| R_N / R_0."""
+    """The Equilibrium's omega and u_N are those of its own steady turn: |v0| / R_0 and |v0| R_N / R_0 (they were
+    the offset-aware closed form's, off by 5.9e-6 rad/s, before the Newton branch computed its own)."""
     cfg, model, eq, L, a = unaware_turn
     _, p = absolute_chain(np.array(eq.x), L, a)
     R = np.linalg.norm(p - np.array([0.0, 1.0 / KAPPA_C]), axis=1)
@@ -246,7 +255,7 @@ def test_unaware_equilibrium_reports_its_own_turn_rate(unaware_turn):
 # --- (d) numba kernel against the derivation -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("N", [1, 2, 3])
+@pytest.mark.parametrize("N", [1, 2, pytest.param(3, marks=pytest.mark.slow)])  # N = 3: lambdify takes ~3-10 s
 @pytest.mark.parametrize("feedforward", [False, True])
 @pytest.mark.parametrize("offset_aware", [False, True])
 def test_law_agreement_offsets(N, feedforward, offset_aware):
@@ -296,8 +305,9 @@ def test_offset_blind_law_disagrees_with_offset_aware_derivation(N, feedforward)
 
 
 def test_simulate_with_offsets_runs():
-    """simulate() on the circular path with off-axle hitches runs to a terminal status, and the recorded axle
-    positions follow the off-axle geometry (the last axle moves by the offsets against the on-axle chain)."""
+    """simulate() on the circular path with off-axle hitches runs to a terminal status; the recorded axle positions
+    follow the off-axle geometry (p_i = p_{i-1} - a_i h(theta_{i-1}) - L_i h(theta_i)) and the default start puts
+    the true last axle on the path's first point."""
     res = simulate(offset_cfg([0.3, 0.3]), "circular")
     assert res.metrics.status in ("completed", "jackknife", "timeout")
     assert res.setup.controller == "bsrvh" and np.array_equal(res.setup.model.a, [0.0, 0.3, 0.3])

@@ -29,13 +29,18 @@ SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "valida
 
 
 def _compile_notice(command: str) -> None:
-    """One line on stderr when the simulator's compiled-code cache is empty (numba compiles on first use)."""
+    """One line on stderr when the simulator's compiled-code cache is empty (numba compiles on first use).
+
+    Printed once the command's input is valid (:func:`analysis.cli.common.input_valid`), so that bad input still
+    gets exactly one line.
+    """
     import glob
+
+    from analysis.cli import common
 
     cache = os.environ.get("NUMBA_CACHE_DIR", "")
     if command in SIMULATING and not glob.glob(os.path.join(cache, "sim_*", "loop.*.nbi")):
-        print("bsrvh: compiling the simulator, once per install or code change (about 10-20 s) ...", file=sys.stderr,
-              flush=True)
+        common.PENDING_NOTICE = "bsrvh: compiling the simulator, once per install or code change (about 10-20 s) ..."
 
 
 #: Registered subcommands (module names in analysis/commands).

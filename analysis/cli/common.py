@@ -52,12 +52,25 @@ def law_name(cfg) -> str:
     return {"bsrvh": "BS-RVH"}.get(law_of(cfg), law_of(cfg))
 
 
+#: A start-up message waiting for the input to be validated (the compile notice of :mod:`analysis.cli`).
+PENDING_NOTICE: str | None = None
+
+
+def input_valid() -> None:
+    """The command's input is valid: print the pending start-up message, if any (once)."""
+    global PENDING_NOTICE
+    if PENDING_NOTICE:
+        print(PENDING_NOTICE, file=sys.stderr, flush=True)
+    PENDING_NOTICE = None
+
+
 def load_cfg(args: argparse.Namespace):
     """The configuration of ``--config`` and ``--trailers``, with the law of ``--controller`` when given."""
     from analysis.config.params import load_config
 
-    cfg = load_config(args.config, getattr(args, "trailers", None))
-    return apply_law(cfg, getattr(args, "controller", None))
+    cfg = apply_law(load_config(args.config, getattr(args, "trailers", None)), getattr(args, "controller", None))
+    input_valid()
+    return cfg
 
 
 def emit_json(obj: Any) -> None:

@@ -40,6 +40,8 @@ __all__ = [
     "LookAhead",
     "RunSettings",
     "Sensing",
+    "Slip",
+    "Speed",
     "Vehicle",
     "config_reference",
     "default_config_dict",
@@ -48,14 +50,15 @@ __all__ = [
 
 
 def _p(unit: str, doc: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-       hi_open: bool = False, kind: type = float, per_body: int | None = None) -> Any:
+       hi_open: bool = False, kind: type = float, per_body: int | None = None, options: tuple = ()) -> Any:
     """Declare a parameter: unit, meaning and allowed range.
 
     ``per_body`` is ``None`` for a scalar; otherwise the field is a list whose required length is
-    ``N + per_body`` (0: one per trailer, 1: one per body including the tractor).
+    ``N + per_body`` (0: one per trailer, 1: one per body including the tractor). ``kind=str`` fields take one
+    of ``options``.
     """
     return field(metadata=dict(unit=unit, doc=doc, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open,
-                               kind=kind, per_body=per_body))
+                               kind=kind, per_body=per_body, options=tuple(options)))
 
 
 @dataclass(frozen=True)
@@ -207,9 +210,51 @@ class Sensing:
         return any(getattr(self, f.name) != 0 for f in fields(self) if f.name != "seed")
 
 
+@dataclass(frozen=True)
+class Speed:
+    """The tractor's speed over time, ``v0(t) = run.v0_m_s p(t)`` (reverse throughout: ``p >= 1 - amplitude > 0``),
+    and the speed the law assumes, ``law_speed_ratio v0(t)``.
+
+    ``p(t)``: ``constant`` 1; ``ramp`` ``1 - A + A min(t / P, 1)`` (starting at ``1 - A`` of the nominal speed);
+    ``stop-and-go`` ``1 - A w(t)`` with the trapezoid ``w`` of period ``P`` (a quarter each: slowing down, slow,
+    speeding up, nominal); ``sine`` ``1 + A sin(2 pi t / P)``; ``A`` = ``amplitude``, ``P`` = ``period_s``. The
+    closed-loop model's linearisations are at the nominal speed (a profile is a time-varying plant; the speed
+    factor of ``bsrvh robustness`` scans frozen speeds); the speed ratio enters the model exactly.
+    """
+
+    profile: str = _p("-", "speed profile p(t): constant, ramp, stop-and-go or sine", kind=str,
+                      options=("constant", "ramp", "stop-and-go", "sine"))
+    amplitude: float = _p("-", "amplitude A of the profile, a fraction of |v0|", 0.0, 0.95)
+    period_s: float = _p("s", "period (ramp: duration) P of the profile", 0.1, 1e5)
+    law_speed_ratio: float = _p("-", "speed the law assumes over the true speed (1: exact)", 0.1, 10.0)
+
+    @property
+    def varying(self) -> bool:
+        """Whether the loop needs the time-varying speed path (a profile or a mismatch)."""
+        return (self.profile != "constant" and self.amplitude > 0.0) or self.law_speed_ratio != 1.0
+
+
+@dataclass(frozen=True)
+class Slip:
+    """Kinematic lateral slip of the axles (derivations/kinematics.py): the velocity of each axle makes the angle
+    ``alpha_i`` with its body's heading, positive to the left. Body 0 is the tractor's rear axle; its steered
+    front axle keeps no slip. Each run adds to every angle one uniform draw in ``+-random_deg`` (seeded by
+    ``sensing.seed`` and the run's index); the closed-loop model uses ``angle_deg``.
+    """
+
+    angle_deg: tuple[float, ...] = _p("deg", "slip angle alpha_0..alpha_N of each body's axle, tractor first",
+                                      -20.0, 20.0, per_body=1)
+    random_deg: float = _p("deg", "bound of the per-run uniform slip added to every axle (0: none)", 0.0, 20.0)
+
+    @property
+    def active(self) -> bool:
+        """Whether any axle slips."""
+        return self.random_deg > 0.0 or any(a != 0.0 for a in self.angle_deg)
+
+
 _SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,
                               "dse": DSEGains, "curv": CURVGains, "run": RunSettings,
-                              "actuator": Actuator, "sensing": Sensing}
+                              "actuator": Actuator, "sensing": Sensing, "speed": Speed, "slip": Slip}
 
 
 @dataclass(frozen=True)
@@ -225,6 +270,8 @@ class Config:
     run: RunSettings
     actuator: Actuator
     sensing: Sensing
+    speed: Speed
+    slip: Slip
 
     @property
     def N(self) -> int:
@@ -259,6 +306,10 @@ def _toml_value(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        import json
+
+        return json.dumps(v)  # a TOML basic string
     return repr(v)
 
 
@@ -302,6 +353,10 @@ def _build_section(name: str, cls: type, table: Any, N: int) -> Any:
         if md["kind"] is bool:
             if not isinstance(value, bool):
                 raise ConfigError(f"{where} = {value!r}: must be true or false")
+            values[f.name] = value
+        elif md["kind"] is str:
+            if not isinstance(value, str) or value not in md["options"]:
+                raise ConfigError(f"{where} = {value!r}: must be one of {', '.join(map(repr, md['options']))}")
             values[f.name] = value
         elif md["per_body"] is not None:
             want = N + md["per_body"]
@@ -482,7 +537,8 @@ def config_reference() -> list[dict[str, str]]:
     for sec, cls in _SECTIONS.items():
         for f in fields(cls):
             md = f.metadata
-            allowed = "true / false" if md["kind"] is bool else _range_text(md).rsplit(" ", 1)[0] if md["unit"] != "-" else _range_text(md).replace(" -", "")
+            allowed = ("true / false" if md["kind"] is bool else " / ".join(md["options"]) if md["kind"] is str
+                       else _range_text(md).rsplit(" ", 1)[0] if md["unit"] != "-" else _range_text(md).replace(" -", ""))
             if md["per_body"] is not None:
                 allowed = f"list of N{'+1' if md['per_body'] else ''}, each in {allowed}"
             rows.append(dict(key=f"{sec}.{f.name}", unit=md["unit"], allowed=allowed, meaning=md["doc"]))

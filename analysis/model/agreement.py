@@ -145,20 +145,22 @@ def law_agreement(N: int, n_states: int = 1000, seed: int = 0, kernel_law: Calla
 
 
 def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02,
-                   offsets: bool = False) -> AgreementReport:
+                   offsets: bool = False, slip: bool = False) -> AgreementReport:
     """Compare the numba Euler step with ``state + dt * rhs`` of :func:`derivations.kinematics.derive_chain`
-    (on-axle, or ``offsets`` with random hitch offsets)."""
+    (on-axle, or ``offsets`` with random hitch offsets, ``slip`` with random slip angles within +-0.2 rad)."""
     import sympy as sp
 
     from derivations.kinematics import derive_chain
 
     from analysis.model.kernel import chain_geometry, euler_step
 
-    kin = derive_chain(N, offsets)
+    kin = derive_chain(N, offsets, slip)
     offs = kin.a[1:] if offsets else ()
-    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L, *offs), list(kin.rhs), modules="math", cse=True)
+    alphas = kin.alpha if slip else ()
+    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L, *offs, *alphas), list(kin.rhs), modules="math", cse=True)
     inp = random_law_inputs(N, n_states, seed)
     rng = np.random.default_rng(seed + 1)
+    slips = np.random.default_rng(seed + 2).uniform(-0.2, 0.2, (n_states, N + 1)) if slip else np.zeros((n_states, N + 1))
     worst = 0.0
     pos = np.empty((N + 1, 2))
     vel = np.empty(N + 1)
@@ -169,7 +171,7 @@ def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02
         delta = float(rng.uniform(-1.0, 1.0))
         a = inp["a"][k] if offsets else np.zeros(N + 1)
         chain_geometry(st, L, a, v0, pos, vel, trig)
-        euler_step(st, L, a, v0, delta, dt, vel, trig, out)
-        ref = st + dt * np.array(f(*st, v0, delta, *L, *(a[1:] if offsets else ())))
+        euler_step(st, L, a, np.tan(slips[k]), v0, delta, dt, vel, trig, out)
+        ref = st + dt * np.array(f(*st, v0, delta, *L, *(a[1:] if offsets else ()), *(slips[k] if slip else ())))
         worst = max(worst, float(np.max(np.abs(ref - out) / np.maximum(1.0, np.abs(ref)))))
     return AgreementReport(N=N, n_states=n_states, seed=seed, per_quantity={"euler_step": worst})

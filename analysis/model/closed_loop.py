@@ -76,8 +76,8 @@ _DT = sp.Symbol("dt", positive=True)
 
 @lru_cache(maxsize=None)
 def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False, offsets: bool = False,
-             offset_aware: bool = False) -> _Compiled:
-    sym = closed_loop(N, reverse, actuator, feedforward, offsets, offset_aware)
+             offset_aware: bool = False, speed_mismatch: bool = False, slip: bool = False) -> _Compiled:
+    sym = closed_loop(N, reverse, actuator, feedforward, offsets, offset_aware, speed_mismatch, slip)
     n = len(sym.state)
     x = ca.SX.sym("x", n)
     kappa = ca.SX.sym("kappa")
@@ -114,9 +114,10 @@ def parameter_values(cfg: Config, sym: SymbolicClosedLoop) -> np.ndarray:
     v, lim, run = cfg.vehicle, cfg.limits, cfg.run
     vals = {"v0": run.v0_m_s, "L0": v.L0_m, **{f"L{i}": L for i, L in enumerate(v.L_m, start=1)},
             **{f"a{i}": a for i, a in enumerate(v.hitch_offsets_m, start=1)},
+            **{f"alpha{i}": math.radians(x) for i, x in enumerate(cfg.slip.angle_deg)},
             **dict(zip(gain_names(cfg.N), gain_vector(cfg))),
             **{f"psi_max{i}": math.radians(a) for i, a in enumerate(lim.psi_cmd_max_deg, start=1)},
-            "delta_max": math.radians(lim.delta_max_deg),
+            "delta_max": math.radians(lim.delta_max_deg), "v_ratio": cfg.speed.law_speed_ratio,
             "tau_delta": (cfg.actuator.steering_lag_s or run.dt_s), "delta_rate_max": math.radians(
                 lim.delta_rate_max_deg_s)}
     return np.array([float(vals[k]) for k in sym.param_names], dtype=np.float64)
@@ -169,7 +170,10 @@ class ClosedLoop:
         self.feedforward = bool(cfg.bsrvh.feedforward)
         self.offset_aware = bool(cfg.bsrvh.offset_aware)
         self.offsets = self.offset_aware or any(a != 0.0 for a in cfg.vehicle.hitch_offsets_m)
-        self._c = _compile(self.N, self.reverse, self.actuator, self.feedforward, self.offsets, self.offset_aware)
+        self.speed_mismatch = cfg.speed.law_speed_ratio != 1.0
+        self.slip = any(x != 0.0 for x in cfg.slip.angle_deg)  # the model's slip: the constant angles
+        self._c = _compile(self.N, self.reverse, self.actuator, self.feedforward, self.offsets, self.offset_aware,
+                           self.speed_mismatch, self.slip)
         self.sym = self._c.sym
         self.p = parameter_values(cfg, self.sym)
         self.x, self.kappa = self._c.x, self._c.kappa

@@ -94,6 +94,22 @@ def _turn_functions(N: int, reverse: bool, feedforward: bool = False, offsets: b
     return turn, path_r
 
 
+def _turn_rate_speed(cfg: Config, kappa: float, delta: float, e_y: float) -> tuple[float, float]:
+    """Common turn rate (rad/s) and last-axle longitudinal speed (m/s) of a steady state found by Newton.
+
+    The tractor turns at ``v0 (tan(delta) - tan(alpha_0)) / L0``; every axle circles the one centre, the last at
+    ``R_N = 1 / |kappa| - sign(kappa) e_y`` from it, its velocity ``|omega| R_N`` at the slip angle ``alpha_N``
+    to its heading. On the straight line all bodies move in parallel at ``|v0| / cos(alpha_0)``.
+    """
+    v0 = cfg.run.v0_m_s
+    a0, aN = (math.radians(cfg.slip.angle_deg[0]), math.radians(cfg.slip.angle_deg[-1]))
+    omega = v0 * (math.tan(delta) - math.tan(a0)) / cfg.vehicle.L0_m
+    if kappa == 0.0:
+        return 0.0, abs(v0) / math.cos(a0) * math.cos(aN)
+    R_N = 1.0 / abs(kappa) - math.copysign(1.0, kappa) * e_y
+    return float(omega), abs(omega) * R_N * math.cos(aN)
+
+
 def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     """The unique steady turn of ``model`` (a ClosedLoop) at curvature ``kappa`` (1/m), checked to be unsaturated.
 
@@ -112,6 +128,15 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     if not cfg.run.reverse or v0 >= 0:
         raise ConfigError("run.reverse: the linearisation covers reverse driving (v0 < 0) only")
     extra = (0.0,) if model.steering_state else ()
+    newton = (bool(getattr(model, "offsets", False)) and not model.offset_aware) or \
+        getattr(model, "speed_mismatch", False) or getattr(model, "slip", False)
+    if kappa == 0.0 and getattr(model, "slip", False):  # the chain crabs: the straight equilibrium moves
+        x = tuple(float(v) for v in model.newton_equilibrium(0.0, np.zeros(N + 2 + len(extra))))
+        delta = x[-1] if model.steering_state else float(model.delta_cmd(np.array(x), 0.0)[0])
+        e_h = x[1] - math.atan(cfg.bsrvh.K_ct * x[0] / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
+        _, u_N = _turn_rate_speed(cfg, 0.0, delta, x[0])
+        return Equilibrium(kappa=0.0, x=x, psi_rad=tuple(x[2 + N - i] for i in range(1, N + 1)), delta_rad=delta,
+                           omega_rad_s=0.0, e_y_m=x[0], e_theta_rad=x[1], e_h_rad=e_h, u_N_m_s=u_N)
     if kappa == 0.0:
         return Equilibrium(kappa=0.0, x=tuple([0.0] * (N + 2)) + extra, psi_rad=tuple([0.0] * N), delta_rad=0.0,
                            omega_rad_s=0.0, e_y_m=0.0, e_theta_rad=0.0, e_h_rad=0.0, u_N_m_s=abs(v0))
@@ -150,8 +175,9 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
             raise ConfigError(f"curvature kappa = {kappa:g} 1/m: no unsaturated equilibrium; the steady turn needs "
                               f"|psi_{i}| = {math.degrees(abs(ps)):.1f} deg > psi_cmd_max = {pmax:g} deg")
     x = (float(e_y), 0.0, *psi[::-1]) + ((float(delta),) if model.steering_state else ())
-    if offsets and not model.offset_aware:
-        # the published recursion on an off-axle plant: no closed form; Newton from the offset-aware law's turn
+    if newton:
+        # the published recursion on an off-axle plant, a law that assumes another speed, or slip: no closed
+        # form; Newton from the matched law's turn
         # (the plant's turn geometry, R_{i-1}^2 = R_i^2 + L_i^2 - a_i^2, is checked in tests/test_offaxle.py)
         x = tuple(float(v) for v in model.newton_equilibrium(kappa, np.array(x)))
         ps = model.N + 2
@@ -159,6 +185,7 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
         delta = float(model.delta_cmd(np.array(x), kappa)[0]) if not model.steering_state else x[ps]
         e_y = x[0]
         e_h = x[1] - math.atan(cfg.bsrvh.K_ct * e_y / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
+        omega, u_N = _turn_rate_speed(cfg, kappa, delta, e_y)
         R = ()
     res = model.f(np.array(x), kappa, saturated=False)
     if not np.all(np.abs(res) < 1e-9):

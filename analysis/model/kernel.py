@@ -139,31 +139,45 @@ def steer(delta_cmd: float, delta_prev: float, delta_max: float, rate_dt: float,
 
 
 @njit(cache=True, error_model="numpy")
-def heading_rates(L: np.ndarray, a: np.ndarray, v0: float, delta: float, vel: np.ndarray, trig: np.ndarray,
-                  out: np.ndarray) -> None:
+def _plain_chain(a: np.ndarray, tan_alpha: np.ndarray) -> bool:
+    """Every hitch on-axle and no slip: the paper's chain."""
+    for i in range(a.shape[0]):
+        if a[i] != 0.0 or tan_alpha[i] != 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def heading_rates(L: np.ndarray, a: np.ndarray, tan_alpha: np.ndarray, v0: float, delta: float, vel: np.ndarray,
+                  trig: np.ndarray, out: np.ndarray) -> None:
     """theta_i' (rad/s) of every body for steering ``delta`` (rad), in place.
 
-    On-axle (every ``a_i = 0``): ``v_{i-1} sin(psi_i) / L_i`` with the speeds of :func:`chain_geometry`.
-    Off-axle: the hitch step of :func:`derivations.kinematics.derive_hitch_step` from the tractor back,
-    ``theta_i' = (v_{i-1} sin psi_i - a_i theta_{i-1}' cos psi_i) / L_i``,
-    ``v_i = v_{i-1} cos psi_i + a_i theta_{i-1}' sin psi_i``.
+    The paper's chain (every ``a_i = 0``, no slip): ``v_{i-1} sin(psi_i) / L_i`` with the speeds of
+    :func:`chain_geometry`. Otherwise the hitch step of :func:`derivations.kinematics.derive_hitch_step` from the
+    tractor back, with the lateral velocity ``l`` of each axle (``u tan(alpha)``, ``tan_alpha`` per axle):
+    the hitch moves with ``(u_{i-1}, l_{i-1} - a_i theta_{i-1}')`` in body ``i-1``'s frame, i.e.
+    ``u_h = u_{i-1} cos psi_i - (l_{i-1} - a_i theta_{i-1}') sin psi_i`` and
+    ``l_h = u_{i-1} sin psi_i + (l_{i-1} - a_i theta_{i-1}') cos psi_i`` in trailer ``i``'s, and
+    ``theta_i' = (l_h - tan(alpha_i) u_h) / L_i``, ``u_i = u_h``.
     """
     n = L.shape[0] - 1
-    out[0] = v0 / L[0] * math.tan(delta)
-    off = False
-    for i in range(1, n + 1):
-        if a[i] != 0.0:
-            off = True
-    if not off:
+    if _plain_chain(a, tan_alpha):
+        out[0] = v0 / L[0] * math.tan(delta)
         for i in range(1, n + 1):
             out[i] = vel[i - 1] / L[i] * sin_psi(trig, i)
         return
-    v = v0
+    out[0] = v0 * (math.tan(delta) - tan_alpha[0]) / L[0]
+    u = v0
+    lat = v0 * tan_alpha[0]
     for i in range(1, n + 1):
         s = sin_psi(trig, i)
         c = cos_psi(trig, i)
-        out[i] = (v * s - a[i] * out[i - 1] * c) / L[i]
-        v = v * c + a[i] * out[i - 1] * s
+        y = lat - a[i] * out[i - 1]
+        u_h = u * c - y * s
+        l_h = u * s + y * c
+        out[i] = (l_h - tan_alpha[i] * u_h) / L[i]
+        u = u_h
+        lat = u_h * tan_alpha[i]
 
 
 @njit(cache=True, error_model="numpy")
@@ -176,26 +190,26 @@ def hitch_angles(state: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def euler_step(state: np.ndarray, L: np.ndarray, a: np.ndarray, v0: float, delta: float, dt: float,
-               vel: np.ndarray, trig: np.ndarray, out: np.ndarray) -> None:
+def euler_step(state: np.ndarray, L: np.ndarray, a: np.ndarray, tan_alpha: np.ndarray, v0: float, delta: float,
+               dt: float, vel: np.ndarray, trig: np.ndarray, out: np.ndarray) -> None:
     """One explicit-Euler step of Section 3.2: tractor position and all headings, into ``out``.
 
     ``vel`` and ``trig`` must come from :func:`chain_geometry` of ``state``; the rates are those of
-    :func:`heading_rates` (on-axle: the paper's formula, evaluated as before).
+    :func:`heading_rates` (the paper's chain: its formula, evaluated as before the off-axle and slip options).
+    With the tractor's rear-axle slip its position moves along ``theta_0 + alpha_0`` at longitudinal speed ``v0``.
     """
     n = L.shape[0] - 1
-    out[0] = state[0] + dt * v0 * trig[0, 0]
-    out[1] = state[1] + dt * v0 * trig[0, 1]
-    off = False
-    for i in range(1, n + 1):
-        if a[i] != 0.0:
-            off = True
-    if not off:  # the paper's chain, evaluated exactly as before the off-axle option
+    if _plain_chain(a, tan_alpha):
+        out[0] = state[0] + dt * v0 * trig[0, 0]
+        out[1] = state[1] + dt * v0 * trig[0, 1]
         out[2] = state[2] + dt * v0 / L[0] * math.tan(delta)
         for i in range(1, n + 1):
             out[2 + i] = state[2 + i] + dt * vel[i - 1] / L[i] * sin_psi(trig, i)
         return
-    heading_rates(L, a, v0, delta, vel, trig, out[2:])
+    lat = v0 * tan_alpha[0]
+    out[0] = state[0] + dt * (v0 * trig[0, 0] - lat * trig[0, 1])
+    out[1] = state[1] + dt * (v0 * trig[0, 1] + lat * trig[0, 0])
+    heading_rates(L, a, tan_alpha, v0, delta, vel, trig, out[2:])
     for i in range(n + 1):
         out[2 + i] = state[2 + i] + dt * out[2 + i]
 

@@ -87,7 +87,11 @@ class Model(NamedTuple):
     actuator's (module docstring, step 5); ``rate_limited = False`` applies the command unchanged. ``a = [0,
     a_1..a_N]`` (m) are the hitch offsets (all zero: on-axle). With ``sensed`` the controller sees the state through
     :func:`measure` with ``sense = [sigma_pos (m), sigma_theta, sigma_psi, b_pos (m), b_theta, b_psi, resolution]``
-    (rad) and the noise of run ``b`` seeded with ``seed + b``.
+    (rad) and the noise of run ``b`` seeded with ``seed + b``. With ``varying`` the tractor moves at
+    ``v0 speed_factor(vprof, t)`` and the law assumes ``vprof[3]`` times that (:func:`speed_factor`). ``tan_alpha``
+    (N+1) are the tangents of the axles' lateral slip angles (:class:`analysis.config.params.Slip`); with
+    ``slip_random > 0`` (rad) each run adds to every angle one uniform draw in ``+-slip_random``, from the run's
+    seed ``seed + b``. ``slipping`` selects the slip path of the loop.
     """
 
     L: np.ndarray
@@ -105,6 +109,44 @@ class Model(NamedTuple):
     sense: np.ndarray
     sensed: bool
     seed: int
+    vprof: np.ndarray
+    varying: bool
+    tan_alpha: np.ndarray
+    slip_random: float
+    slipping: bool
+
+
+#: Profile codes of ``Model.vprof[0]`` (:class:`analysis.config.params.Speed`).
+SPEED_PROFILES = ("constant", "ramp", "stop-and-go", "sine")
+
+
+@njit(cache=True, error_model="numpy")
+def speed_factor(vprof: np.ndarray, t: float) -> float:
+    """``p(t)`` of :class:`analysis.config.params.Speed` for ``vprof = [code, amplitude, period (s), ratio]``.
+
+    >>> import numpy as np
+    >>> [round(speed_factor(np.array([2.0, 0.5, 40.0, 1.0]), t), 3) for t in (0.0, 5.0, 15.0, 25.0, 35.0)]
+    [1.0, 0.75, 0.5, 0.75, 1.0]
+    """
+    code = int(vprof[0])
+    A = vprof[1]
+    P = vprof[2]
+    if code == 1:
+        return 1.0 - A + A * min(t / P, 1.0)
+    if code == 2:
+        ph = (t / P) % 1.0
+        if ph < 0.25:
+            w = 4.0 * ph
+        elif ph < 0.5:
+            w = 1.0
+        elif ph < 0.75:
+            w = 3.0 - 4.0 * ph
+        else:
+            w = 0.0
+        return 1.0 - A * w
+    if code == 3:
+        return 1.0 + A * math.sin(2.0 * math.pi * t / P)
+    return 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -246,15 +288,17 @@ _RECORDS = (Series, Metrics, Trace)
 
 
 @functools.lru_cache(maxsize=None)
-def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False):
+def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False,
+              varying: bool = False, slipping: bool = False):
     """The compiled loop for one combination of options (module docstring); memoised.
 
     Parameters
     ----------
     record : type
         :class:`Series`, :class:`Metrics` or :class:`Trace`.
-    exact, rate_limited, scaled, fixed, sensed : bool
-        ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``, ``Model.sensed``.
+    exact, rate_limited, scaled, fixed, sensed, varying, slipping : bool
+        ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``, ``Model.sensed``,
+        ``Model.varying``, ``Model.slipping``.
 
     Returns
     -------
@@ -268,6 +312,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
     full = record is Series
     metrics = record is Metrics
     exact, rate_limited, scaled, fixed, sensed = bool(exact), bool(rate_limited), bool(scaled), bool(fixed), bool(sensed)
+    varying, slipping = bool(varying), bool(slipping)
 
     # The flags above are closure constants: numba prunes every `if` on them before typing. Every array
     # is taken out of its tuple here, once (module docstring).
@@ -292,8 +337,16 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
         n = L.shape[0] - 1
         state = state0.copy()
         nxt, pos, vel, trig, errs, stage = scratch(state)
-        if sensed:
+        if sensed or slipping:
             np.random.seed(model.seed + index)
+        if slipping:  # the run's slip: the configured angles plus one bounded draw per axle
+            tan_a = model.tan_alpha.copy()
+            if model.slip_random > 0.0:
+                for i in range(n + 1):
+                    tan_a[i] = math.tan(math.atan(tan_a[i]) + model.slip_random * (2.0 * np.random.random() - 1.0))
+        else:
+            tan_a = np.zeros(0)
+        if sensed:
             meas, pos_m, vel_m, trig_m, _e, _s = scratch(state)
         if scaled:
             buf = np.full(command.delay + 1, command.delta_ref)
@@ -305,12 +358,18 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             if fixed:
                 if k >= stop.kmax:
                     return state, k, TIMEOUT, j, delta_prev
-            chain_geometry(state, L, a_off, v0, pos, vel, trig)
+            if varying:  # the true speed, and the law's (its speeds and v0 follow the assumed one)
+                v_true = v0 * speed_factor(model.vprof, k * dt)
+                v_law = v_true * model.vprof[3]
+            else:
+                v_true = v0
+                v_law = v0
+            chain_geometry(state, L, a_off, v_law, pos, vel, trig)
             if k > 0 and jackknifed(trig, stop.cos_jk):
                 return state, k, JACKKNIFE, j, delta_prev
             if sensed:  # the controller sees the measured state; the e_y recorded is the true one (below)
                 measure(state, model.sense, meas)
-                chain_geometry(meas, L, a_off, v0, pos_m, vel_m, trig_m)
+                chain_geometry(meas, L, a_off, v_law, pos_m, vel_m, trig_m)
                 c_state, c_pos, c_vel = meas, pos_m, vel_m
             else:
                 c_state, c_pos, c_vel = state, pos, vel
@@ -319,7 +378,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             else:
                 j = nearest_in_window(c_pos[n, 0], c_pos[n, 1], px, py, j, ref.window, ref.step_max)
                 xr, yr, thr = reference_point(c_pos[n, 0], c_pos[n, 1], px, py, pth, j, ref.interpolate)
-            cmd = control(model.code, cparams, c_state, c_pos, c_vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L,
+            cmd = control(model.code, cparams, c_state, c_pos, c_vel, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
                           model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
             if sensed:
                 errs[0] = -math.sin(thr) * (pos[n, 0] - xr) + math.cos(thr) * (pos[n, 1] - yr)
@@ -361,7 +420,12 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
                     return state, k, COMPLETED, j, delta_prev
                 if (k - 1) * dt >= stop.t_max or k >= stop.kmax or not math.isfinite(cmd):
                     return state, k, TIMEOUT, j, delta_prev
-            euler_step(state, L, a_off, v0, delta, dt, vel, trig, nxt)
+            if varying:
+                chain_geometry(state, L, a_off, v_true, pos, vel, trig)
+            if slipping:
+                euler_step(state, L, a_off, tan_a, v_true, delta, dt, vel, trig, nxt)
+            else:
+                euler_step(state, L, a_off, model.tan_alpha, v_true, delta, dt, vel, trig, nxt)
             state, nxt = nxt, state  # no copy
             delta_prev = delta
 
@@ -381,18 +445,20 @@ def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.
         ``(state, k, status, j, delta)``: the final state (a new array), the number of recorded samples, the
         status code, the last reference index and the last steering angle applied in an Euler step (rad).
     """
-    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed)
+    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed, model.varying,
+                     model.slipping)
     return loop(model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
 
 
 @functools.lru_cache(maxsize=None)
-def batch_kernel(scaled: bool = False, sensed: bool = False):
-    """The parallel batch over runs for a command line (``Command.active``) and sensing (``Model.sensed``) option.
+def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = False, slipping: bool = False):
+    """The parallel batch over runs for a command line (``Command.active``), sensing (``Model.sensed``) and speed
+    (``Model.varying``) option.
 
     Path reference, Eq. (28) and completion / timeout / jackknife termination; the loop is inlined into the
     ``prange`` body (module docstring). Memoised: each combination compiles once.
     """
-    metrics_loop = step_loop(Metrics, False, True, bool(scaled), False, bool(sensed))
+    metrics_loop = step_loop(Metrics, False, True, bool(scaled), False, bool(sensed), bool(varying), bool(slipping))
 
     @njit(cache=True, parallel=True, error_model="numpy")
     def batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j,
@@ -426,7 +492,8 @@ def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, sta
     """
     if ref.exact or not model.rate_limited or stop.fixed:
         raise ValueError("run_batch: path reference, rate-limited actuator and completion / timeout termination only")
-    batch_kernel(command.active, model.sensed)(model, ref, stop, command, cparams, states0, deltas0, *out)
+    batch_kernel(command.active, model.sensed, model.varying, model.slipping)(model, ref, stop, command, cparams,
+                                                                              states0, deltas0, *out)
 
 
 def trace(model: Model, ref: Reference, cparams: np.ndarray, state0: np.ndarray, steps: int,

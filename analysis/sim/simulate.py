@@ -41,8 +41,8 @@ from analysis.config.feasibility import InfeasiblePathWarning, infeasibility_war
 from analysis.model.controllers import controller_spec
 from analysis.model.controllers.bsrvh import gains_end
 from analysis.model.kernel import wrap_angles
-from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, TIMEOUT, BatchOut, Command, Model, Reference, \
-    Series, Stop, run, run_batch
+from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, SPEED_PROFILES, TIMEOUT, BatchOut, Command, \
+    Model, Reference, Series, Stop, run, run_batch
 from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_series, steering_chatter
 from analysis.config.params import Config
 from analysis.errors import ConfigError
@@ -108,7 +108,11 @@ def loop_model(cfg: Config, code: int = 0) -> Model:
                  tan_delta_max=math.tan(math.radians(lim.delta_max_deg)), delta_max=math.radians(lim.delta_max_deg),
                  rate_dt=math.radians(lim.delta_rate_max_deg_s) * dt, alpha=dt / tau if tau > 0.0 else 1.0,
                  rate_limited=True, a=np.array([0.0, *cfg.vehicle.hitch_offsets_m], dtype=np.float64), sense=sense,
-                 sensed=bool(se.active), seed=int(se.seed))
+                 sensed=bool(se.active), seed=int(se.seed),
+                 vprof=np.array([float(SPEED_PROFILES.index(cfg.speed.profile)), cfg.speed.amplitude, cfg.speed.period_s,
+                                 cfg.speed.law_speed_ratio], dtype=np.float64), varying=bool(cfg.speed.varying),
+                 tan_alpha=np.tan(np.radians(np.array(cfg.slip.angle_deg, dtype=np.float64))),
+                 slip_random=math.radians(cfg.slip.random_deg), slipping=bool(cfg.slip.active))
 
 
 def delay_command(cfg: Config) -> Command:
@@ -156,7 +160,8 @@ def make_setup(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh"
         path = resolve_path(path, cfg.run.path_ds_m)
     spec = controller_spec(controller)
     m = loop_model(cfg, spec.code)
-    t_max = min(cfg.run.t_max_s, cfg.run.t_max_factor * path.length / abs(cfg.run.v0_m_s))
+    slowest = 1.0 - cfg.speed.amplitude if cfg.speed.profile != "constant" else 1.0  # least p(t) of the profile
+    t_max = min(cfg.run.t_max_s, cfg.run.t_max_factor * path.length / (abs(cfg.run.v0_m_s) * slowest))
     step_max = float(np.max(np.hypot(np.diff(path.x), np.diff(path.y))))
     cparams = spec.pack(cfg)
     ff = spec.code == 0 and bool(cparams[gains_end(cfg.N)])

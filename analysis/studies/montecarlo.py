@@ -42,8 +42,14 @@ MC_VALUES: dict[str, tuple] = {
     "lag": (0.0, 0.05, 0.1, 0.2),
     "delay": (0.0, 0.1, 0.2, 0.4),
     "speed": (0.2, 0.4, 0.8),
+    "mismatch": (0.8, 0.9, 1.0, 1.1, 1.25),
+    "slip": (0.0, 0.5, 1.0, 2.0, 5.0),  # the bound of the per-run random slip, deg
     "noise": ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (0.0, 0.02), (0.0, 0.05), (0.0, 0.10)),
+    "profile": (("constant", 0.0), ("ramp", 0.5), ("sine", 0.25), ("sine", 0.5), ("stop-and-go", 0.5),
+                ("stop-and-go", 0.9)),
 }
+#: Period of the speed profiles of the ``profile`` factor, s.
+PROFILE_PERIOD_S = 60.0
 
 
 def mc_config(cfg: Config, name: str, value, settings: RobustnessSettings) -> Config:
@@ -54,12 +60,19 @@ def mc_config(cfg: Config, name: str, value, settings: RobustnessSettings) -> Co
         psi, pos = value
         return cfg.with_overrides({"sensing": {"noise_hitch_deg": float(psi), "noise_pos_m": float(pos),
                                                "seed": int(settings.seed)}})
+    if name == "slip":  # Monte Carlo: a random slip per run and axle, bounded by the value
+        return cfg.with_overrides({"slip": {"random_deg": float(value)}, "sensing": {"seed": int(settings.seed)}})
+    if name == "profile":
+        prof, amp = value
+        return cfg.with_overrides({"speed": {"profile": prof, "amplitude": float(amp), "period_s": PROFILE_PERIOD_S}})
     return factor_config(cfg, name, float(value))
 
 
 def _value_dict(name: str, value) -> dict:
     if name == "noise":
         return dict(sigma_psi_deg=float(value[0]), sigma_pos_m=float(value[1]))
+    if name == "profile":
+        return dict(profile=str(value[0]), amplitude=float(value[1]), period_s=PROFILE_PERIOD_S)
     return dict(value=float(value))
 
 

@@ -10,7 +10,11 @@ factor        unit   what is varied (everything else nominal)
 ``lag``       s      first-order steering lag ``tau_delta`` (``actuator.steering_lag_s``)
 ``delay``     s      pure steering delay ``T_d`` (``actuator.steering_delay_s``)
 ``speed``     m/s    reversing speed ``|v0|``, both directions from the nominal (``run.v0_m_s``)
+``mismatch``  -      speed the law assumes over the true speed, both sides of 1 (``speed.law_speed_ratio``)
+``slip``      deg    lateral slip angle, the same on every axle, both signs (``slip.angle_deg``; Monte Carlo:
+                     the bound of a per-run random slip, ``slip.random_deg``)
 ``noise``     -      sensing noise (Monte Carlo only, :mod:`analysis.studies.montecarlo`)
+``profile``   -      time-varying speed v0(t) (Monte Carlo only; ``[speed]`` profile and amplitude)
 ============  =====  ==========================================================================
 
 For a factor and a configuration, :func:`linear_envelope` scans the factor from its nominal value outwards
@@ -65,9 +69,18 @@ FACTORS: dict[str, Factor] = {
     "lag": Factor("lag", "s", "first-order steering lag tau_delta", False, True),
     "delay": Factor("delay", "s", "pure steering delay T_d", False, True),
     "speed": Factor("speed", "m/s", "reversing speed |v0|", True, True),
+    "mismatch": Factor("mismatch", "-", "speed the law assumes over the true speed", True, True),
+    "slip": Factor("slip", "deg", "lateral slip angle on every axle (Monte Carlo: bound of a random one)", True, True),
     "noise": Factor("noise", "-", "sensing noise: hitch angles sigma_psi (deg) or position sigma_pos (m)", False,
                     False),
+    "profile": Factor("profile", "-", "time-varying speed v0(t): profile and amplitude (period 60 s)", False, False),
 }
+
+
+#: Factors whose straight-line equilibrium is not the origin (the chain crabs under slip): their simulated runs
+#: start from the simulator's settled state and are measured as differences to it, as the curvature runs of the
+#: margins cross-check.
+MOVES_EQUILIBRIUM = ("slip",)
 
 
 def _factor(name: str) -> Factor:
@@ -80,7 +93,7 @@ def factor_range(cfg: Config, name: str) -> tuple[float, float, float]:
     """``(low, nominal, high)`` of a factor for ``cfg``: the values the scans may reach, in the factor's unit.
 
     ``offset``: ``+-0.95 min L_i`` (the law's ``1 + a cos(psi) / L`` must stay positive); ``lag`` and ``delay``:
-    ``[0, 2]`` s; ``speed``: ``[0.02, 5]`` m/s.
+    ``[0, 2]`` s; ``speed``: ``[0.02, 5]`` m/s; ``mismatch``: ``[0.2, 5]``; ``slip``: ``+-20`` deg.
     """
     if name == "offset":
         a = 0.95 * min(cfg.vehicle.L_m)
@@ -89,6 +102,10 @@ def factor_range(cfg: Config, name: str) -> tuple[float, float, float]:
         return 0.0, 0.0, 2.0
     if name == "speed":
         return 0.02, abs(cfg.run.v0_m_s), 5.0
+    if name == "mismatch":
+        return 0.2, 1.0, 5.0
+    if name == "slip":
+        return -20.0, 0.0, 20.0
     raise ConfigError(f"--factor {name!r}: has no stability envelope (Monte Carlo only)")
 
 
@@ -111,6 +128,10 @@ def factor_config(cfg: Config, name: str, value: float) -> Config:
         return cfg.with_overrides({"actuator": {"steering_delay_s": round(v / cfg.run.dt_s) * cfg.run.dt_s}})
     if name == "speed":
         return cfg.with_overrides({"run": {"v0_m_s": -v if cfg.run.reverse else v}})
+    if name == "mismatch":
+        return cfg.with_overrides({"speed": {"law_speed_ratio": v}})
+    if name == "slip":
+        return cfg.with_overrides({"slip": {"angle_deg": [v] * (cfg.N + 1)}})
     raise ConfigError(f"--factor {name!r}: is applied per Monte Carlo run (analysis.studies.montecarlo)")
 
 
@@ -344,10 +365,14 @@ def simulated_limit(cfg: Config, name: str, linear: LinearEnvelope | None = None
                     settings: RobustnessSettings | None = None) -> SimulatedLimit:
     """Bisect the factor's stability limit in the nonlinear simulator on the straight line.
 
+    For the factors of :data:`MOVES_EQUILIBRIUM` each run starts from the simulator's settled straight-line state
+    (:func:`analysis.linear.crosscheck.settled_turn` at ``kappa = 0``); a value whose loop does not settle is
+    unstable.
+
     The bracket on each side is ``[nominal, 1.5 x linear limit]`` (clipped to the range; the range end without
     a linear limit). A side is left undetermined when the nominal run is not stable or the far end is stable.
     """
-    from analysis.linear.crosscheck import growth_rate, modified_run_path, simulate_modified
+    from analysis.linear.crosscheck import _turn_cfg, growth_rate, modified_run_path, settled_turn, simulate_modified
 
     f = _factor(name)
     s = settings or RobustnessSettings()
@@ -360,11 +385,21 @@ def simulated_limit(cfg: Config, name: str, linear: LinearEnvelope | None = None
     def stable(v: float, e0: float = s.e_y0_m) -> bool:
         c = cfg if name == "delay" else factor_config(cfg, name, v)
         steps = int(round(v / cfg.run.dt_s)) if name == "delay" else 0
-        key = c.run.v0_m_s
-        if key not in paths:
-            paths[key] = modified_run_path(c, s.horizon_s)
+        turn = None
+        if name in MOVES_EQUILIBRIUM:  # the runs start from, and are measured against, the simulator's own state
+            try:
+                turn = settled_turn(c, 0.0)
+            except ConfigError:  # no equilibrium, or the nominal loop does not settle: not stable
+                verdicts.append([float(v), False])
+                return False
+            path = modified_run_path(_turn_cfg(c), s.horizon_s)
+        else:
+            key = c.run.v0_m_s
+            if key not in paths:
+                paths[key] = modified_run_path(c, s.horizon_s)
+            path = paths[key]
         ok = all(growth_rate(sig, c.run.dt_s, s.horizon_s) < 0.0
-                 for sig in simulate_modified(c, 1.0, steps, s.horizon_s, e0, paths[key]))
+                 for sig in simulate_modified(c, 1.0, steps, s.horizon_s, e0, path, turn))
         verdicts.append([float(v), bool(ok)])
         return ok
 

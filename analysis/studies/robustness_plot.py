@@ -79,6 +79,9 @@ def monte_carlo_figure(res):
             labels = [f"{r['sigma_psi_deg']:g}°" if r["sigma_pos_m"] == 0 else f"{r['sigma_pos_m'] * 100:g} cm"
                       for r in rows]
             xs = list(range(len(rows)))
+        elif res.factor == "profile":
+            labels = [f"{r['profile']} {r['amplitude']:g}" for r in rows]
+            xs = list(range(len(rows)))
         else:
             labels = None
             xs = [r["value"] for r in rows]
@@ -93,7 +96,8 @@ def monte_carlo_figure(res):
         if labels is not None:
             for ax in axes:
                 ax.set_xticks(xs, labels, rotation=30, fontsize=8)
-    unit = "sigma_psi or sigma_pos" if res.factor == "noise" else f"{res.factor} [{res.unit}]"
+    unit = {"noise": "sigma_psi or sigma_pos", "profile": "speed profile, amplitude (period 60 s)"}.get(
+        res.factor, f"{res.factor} [{res.unit}]")
     runs = res.settings.runs
     axes[0].set_ylabel("completion [%]")
     axes[1].set_ylabel("RMSE$_y$, 95th percentile [m]")

@@ -25,7 +25,10 @@ from analysis.config.params import Config, load_config
 from analysis.errors import ConfigError
 from analysis.studies.robustness import FACTORS, agreement, linear_envelope, simulated_limit
 
-__all__ = ["RobustnessResult", "gain_sets", "robustness_study"]
+__all__ = ["OFFAXLE_OFFSETS_M", "RobustnessResult", "gain_sets", "offaxle_comparison", "robustness_study"]
+
+#: Hitch offsets (m, the same on every hitch) of the on-axle against offset-aware comparison.
+OFFAXLE_OFFSETS_M = (-0.6, -0.3, 0.3, 0.6)
 
 #: The curvature of the paper's circle, 1/m: the curved operating points of the envelope.
 KAPPA_C = 1.0 / 15.5
@@ -88,8 +91,13 @@ class RobustnessResult:
                     sides = ("lower", "upper") if FACTORS[self.factor].two_sided else ("upper",)
                     lines.append(f"  {name} at kappa = {key} 1/m: " + "; ".join(
                         f"{side} linear {fmt(lim[side])}, Euler map {fmt(eu[side])}" for side in sides))
+            for row in c.get("offaxle_comparison", []):
+                cells = ", ".join(f"{p} {r['status']} {r['completion_pct']:.1f} % RMSE {r['rmse_y_m'] * 1e3:.3g} mm"
+                                  for p, r in row["paths"].items())
+                lines.append(f"  {name} a = {row['a_m']:+g} m, {row['law']}: {cells}")
             for row in c.get("monte_carlo", []):
-                label = ", ".join(f"{k} {v:g}" for k, v in row.items() if k not in ("paths", "error"))
+                label = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()
+                                  if k not in ("paths", "error"))
                 if "error" in row:
                     lines.append(f"  {name} MC {label}: {row['error']}")
                     continue
@@ -147,11 +155,37 @@ def robustness_study(gain_cfgs: dict[str, Config], factor: str, settings: Robust
                                                             notes=ce.notes, envelope=ce.points)
                 say(f"{name}: linear envelope, kappa = +-1/15.5")
             entry["equilibrium"] = _equilibria(cfg, curves)
+        if factor == "offset":
+            entry["offaxle_comparison"] = offaxle_comparison(cfg)
+            say(f"{name}: on-axle against offset-aware law")
         if runs > 0:
             entry["monte_carlo"] = monte_carlo(cfg, factor, replace(s, runs=runs), client=client,
                                                progress=lambda k, n: say(f"{name}: Monte Carlo batch {k}/{n}"))
         out[name] = entry
     return RobustnessResult(factor=factor, unit=f.unit, trailers=N, controllers=out, settings=replace(s, runs=runs))
+
+
+def offaxle_comparison(cfg: Config, offsets_m: tuple = OFFAXLE_OFFSETS_M) -> list[dict]:
+    """The published (on-axle) recursion against the offset-aware law on off-axle plants, on the curved paths.
+
+    One row per offset and law: ``{"a_m", "law", "paths": {path: {"status", "completion_pct", "rmse_y_m",
+    "psi_max_deg"}}}``, each path one nominal run from its start (:func:`analysis.sim.simulate.simulate`).
+    """
+    from analysis.sim.simulate import simulate
+    from analysis.studies.montecarlo import CURVED_PATHS
+    from analysis.studies.robustness import factor_config
+
+    rows = []
+    for a in offsets_m:
+        for aware in (False, True):
+            c = factor_config(cfg, "offset", a).with_overrides({"bsrvh": {"offset_aware": aware}})
+            row = dict(a_m=float(a), law="offset-aware" if aware else "on-axle (published Eq. 17)", paths={})
+            for p in CURVED_PATHS:
+                m = simulate(c, p).metrics.to_dict()
+                row["paths"][p] = dict(status=m["status"], completion_pct=m["completion_pct"],
+                                       rmse_y_m=m["rmse_y_m"], psi_max_deg=max(m["psi_max_deg"]))
+            rows.append(row)
+    return rows
 
 
 def _equilibria(cfg: Config, curves: bool) -> dict:

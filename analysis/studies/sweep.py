@@ -234,6 +234,18 @@ def _connect(Client, address: str, timeout_s: float):
     return box["client"]
 
 
+def _quiet_distributed() -> None:
+    """Keep distributed's INFO chatter off stderr unless the CLI runs with ``-v``.
+
+    Importing distributed sets its loggers' levels from its own configuration (INFO), after the CLI set them;
+    this applies the CLI's choice again to every ``distributed.*`` logger.
+    """
+    verbose = logging.getLogger("analysis").getEffectiveLevel() <= logging.DEBUG
+    level = logging.INFO if verbose else logging.WARNING
+    for name in [n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")]:
+        logging.getLogger(name).setLevel(level)
+
+
 @contextlib.contextmanager
 def dask_client(address: str | None = None, n_workers: int = 2, processes: bool | None = None,
                 timeout_s: float | None = None) -> Iterator:
@@ -263,6 +275,8 @@ def dask_client(address: str | None = None, n_workers: int = 2, processes: bool 
         yield None
         return
     from distributed import Client, LocalCluster
+
+    _quiet_distributed()
 
     if address in (None, "local"):
         if n_workers < 1:

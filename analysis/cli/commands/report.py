@@ -34,6 +34,9 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     cfgs = resolve_configs(args.config)
+    from analysis.cli.common import input_valid
+
+    input_valid()
     with staged_output(args.out) as stage:  # nothing in --out changes unless the whole report is built
         rep = build_report(cfgs, stage, progress=not args.no_progress, parallel=not args.serial,
                            config_path=args.config)
