@@ -330,3 +330,24 @@ def test_offset_aware_ff_tracks_circle_better():
         assert r.setup.cparams[gains_end(2) + 1] == float(aw)
         assert r.metrics.status == "completed", (aw, r.metrics)
     assert runs[True].metrics.rmse_y_m < runs[False].metrics.rmse_y_m, {k: r.metrics.rmse_y_m for k, r in runs.items()}
+
+
+def test_error_coordinates_round_trip_with_offsets():
+    """absolute_from_error and error_from_absolute invert each other with hitch offsets, and put the last axle
+    (numba chain_geometry) at e_y along the reference normal: < 1e-12."""
+    from analysis.model.coordinates import absolute_from_error, error_from_absolute, hitch_offsets
+    from analysis.model.kernel import chain_geometry
+
+    cfg = load_config().with_overrides({"vehicle": {"hitch_offsets_m": [0.4, -0.3]}})
+    L, a = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m]), hitch_offsets(cfg)
+    x = np.random.default_rng(3).uniform(-0.3, 0.3, (50, 4))
+    s = absolute_from_error(x, L, (0.0, 0.0, 0.0), True, a)
+    assert np.max(np.abs(error_from_absolute(s, L, 0.0, True, a) - x)) < 1e-12
+    pos, vel, trig = np.empty((3, 2)), np.empty(3), np.empty((3, 2))
+    for k in range(5):
+        chain_geometry(s[k], L, a, -0.4, pos, vel, trig)
+        assert abs(pos[2, 1] - x[k, 0]) < 1e-12 and abs(pos[2, 0]) < 1e-12
+    # the on-axle conversion misplaces the off-axle chain: the check can fail
+    wrong = absolute_from_error(x[:1], L, (0.0, 0.0, 0.0), True)
+    chain_geometry(wrong[0], L, a, -0.4, pos, vel, trig)
+    assert abs(pos[2, 1] - x[0, 0]) > 1e-3

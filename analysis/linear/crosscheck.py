@@ -57,10 +57,11 @@ def _arc_state(cfg: Config, x: np.ndarray, kappa: float, settings: CrossCheckSet
     """Simulator state ``[x0, y0, theta_0..N]`` for error state ``x`` with the last axle's reference at arc length
     ``settings.arc_start_m`` of an arc of curvature ``kappa`` that starts at the origin along +x."""
     from analysis.model.closed_loop import absolute_from_error, arc_pose
+    from analysis.model.coordinates import hitch_offsets
 
     ref = arc_pose(kappa, _checked(settings).arc_start_m)
     L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
-    return absolute_from_error(np.asarray(x, dtype=float), L, ref, cfg.run.reverse)[0]
+    return absolute_from_error(np.asarray(x, dtype=float), L, ref, cfg.run.reverse, hitch_offsets(cfg))[0]
 
 
 def _run(cfg: Config, path: ReferencePath, state0: np.ndarray, steps: int, gain: float, delay: int,
@@ -111,6 +112,7 @@ def settled_turn(cfg: Config, kappa: float, settings: CrossCheckSettings | None 
         If the loop does not settle within ``settings.settled_tol_m``.
     """
     from analysis.model.closed_loop import error_from_absolute
+    from analysis.model.coordinates import hitch_offsets
     from analysis.linear.linearize import find_equilibrium
 
     s = _checked(settings)
@@ -126,7 +128,7 @@ def settled_turn(cfg: Config, kappa: float, settings: CrossCheckSettings | None 
     e_y, d, last = _run(cfg, path, s0, steps, 1.0, 0, float(eq.delta_rad))
     if e_y.size < steps:
         raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop does not settle into a steady turn")
-    x_last = error_from_absolute(last[None, :], L, kappa, cfg.run.reverse)[0]
+    x_last = error_from_absolute(last[None, :], L, kappa, cfg.run.reverse, hitch_offsets(cfg))[0]
     residual = float(np.max(np.abs(e_y[-tail:] - e_y[-1])))
     if residual > s.settled_tol_m:
         raise ConfigError(f"kappa = {kappa:g} 1/m: the nominal loop still moves by {residual:.3g} m after "

@@ -286,18 +286,38 @@ class ClosedLoop:
         return steady_state(self, kappa)
 
     def newton_equilibrium(self, kappa: float, guess: np.ndarray | None = None) -> np.ndarray:
-        """Equilibrium from CasADi's Newton ``rootfinder`` on the saturated field (tolerance 1e-14): the oracle.
+        """Equilibrium by Newton on the saturated field with its AD Jacobian (residual 1e-14): the oracle.
 
         Raises
         ------
         ConfigError
             If Newton does not converge from the guess (curvature beyond the reachable range).
         """
-        g = ca.Function("g", [self.x, self.kappa], [self.f_expr])
-        G = ca.rootfinder("G", "newton", g, {"abstol": 1e-14, "abstolStep": 1e-16, "max_iter": 100,
-                                             "error_on_fail": False})
-        x0 = np.zeros(self.n_states) if guess is None else np.asarray(guess, dtype=float)
-        sol = np.array(G(x0, kappa)).ravel()
+        x = np.zeros(self.n_states) if guess is None else np.asarray(guess, dtype=float).copy()
+        if not np.all(np.isfinite(x)):
+            raise ConfigError(f"kappa = {kappa:g} 1/m: no closed-loop equilibrium (no finite start for Newton)")
+        # damped Newton with the AD Jacobian, at most 100 steps of at most 30 halvings each (CasADi's rootfinder
+        # did not return near a fold of the turn, a = 1.35 m)
+        r = self.f(x, kappa)
+        for _ in range(100):
+            norm = float(np.max(np.abs(r)))
+            if not math.isfinite(norm) or norm <= 1e-14:
+                break
+            try:
+                step = np.linalg.solve(self.jacobian(x, kappa), r)
+            except np.linalg.LinAlgError:
+                break
+            t = 1.0
+            for _h in range(30):
+                trial = x - t * step
+                r_trial = self.f(trial, kappa)
+                if np.all(np.isfinite(r_trial)) and np.max(np.abs(r_trial)) < norm:
+                    break
+                t *= 0.5
+            else:
+                break
+            x, r = trial, r_trial
+        sol = x
         if not np.all(np.isfinite(sol)) or np.max(np.abs(self.f(sol, kappa))) > 1e-10:
             raise ConfigError(f"kappa = {kappa:g} 1/m: no closed-loop equilibrium found by Newton")
         return sol

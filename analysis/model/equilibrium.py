@@ -187,6 +187,12 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
         e_h = x[1] - math.atan(cfg.bsrvh.K_ct * e_y / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
         omega, u_N = _turn_rate_speed(cfg, kappa, delta, e_y)
         R = ()
+        ratios = np.abs(model.ratios(np.array(x), kappa))
+        if not np.max(ratios) <= 1.0:  # Newton's turn lies where the law saturates: no unsaturated equilibrium
+            k = int(np.argmax(ratios))
+            which = f"z_{k + 1} / sin psi_max" if k < N else "the steering command / tan delta_max"
+            raise ConfigError(f"curvature kappa = {kappa:g} 1/m: no unsaturated equilibrium; the steady turn "
+                              f"saturates the law ({which} = {ratios[k]:.3g} > 1)")
     res = model.f(np.array(x), kappa, saturated=False)
     if not np.all(np.abs(res) < 1e-9):
         raise RuntimeError(f"steady turn residual {res} (derivation inconsistent)")

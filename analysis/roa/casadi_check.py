@@ -78,9 +78,9 @@ def euler_run(cfg: Config, x0: np.ndarray, kappa: float, dt: float, horizon: flo
     if abs(nsteps * dt - horizon) > 1e-9 * horizon:
         raise ConfigError(f"dt = {dt:g} s does not divide the horizon {horizon:g} s")
     model = loop_model(cfg, 0)._replace(dt=float(dt), rate_limited=False)
-    s0 = absolute_from_error(x0, model.L, (0.0, 0.0, 0.0), cfg.run.reverse)[0]
+    s0 = absolute_from_error(x0, model.L, (0.0, 0.0, 0.0), cfg.run.reverse, model.a)[0]
     _, _, out = trace(model, arc_reference(kappa), pack_bsrvh(cfg), s0, nsteps)
-    return error_from_absolute(out[None, :], model.L, kappa, cfg.run.reverse)[0]
+    return error_from_absolute(out[None, :], model.L, kappa, cfg.run.reverse, model.a)[0]
 
 
 def cvodes_run(model: ClosedLoop, x0: np.ndarray, kappa: float, horizon: float, tol: float = 1e-12) -> np.ndarray:

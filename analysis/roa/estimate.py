@@ -39,6 +39,7 @@ import numpy as np
 from scipy.linalg import cholesky, solve_continuous_lyapunov
 
 from analysis.model.closed_loop import ClosedLoop, absolute_from_error, arc_pose, error_from_absolute
+from analysis.model.coordinates import hitch_offsets
 from analysis.config.methods import ROASettings
 from analysis.config.params import Config
 from analysis.errors import ConfigError
@@ -259,12 +260,12 @@ class _Runner:
 
     def _final(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.cfg.N + 2
-        states = absolute_from_error(X[:, :n], self.L, self.ref, self.cfg.run.reverse)
+        states = absolute_from_error(X[:, :n], self.L, self.ref, self.cfg.run.reverse, hitch_offsets(self.cfg))
         dmax = math.radians(self.cfg.limits.delta_max_deg)
         # with a steering state the run starts from the sampled steering angle, else from the command
         d0 = np.clip(X[:, n] if self.model.steering_state else self.model.delta_cmd(X, self.kappa), -dmax, dmax)
         res = simulate_batch(self.cfg, self.path, states, deltas0=d0)
-        final = error_from_absolute(res.final_state, self.L, self.kappa, self.cfg.run.reverse)
+        final = error_from_absolute(res.final_state, self.L, self.kappa, self.cfg.run.reverse, hitch_offsets(self.cfg))
         if self.model.steering_state:
             final = np.column_stack([final, res.final_delta])
         return res.status, final

@@ -56,7 +56,7 @@ from analysis.errors import ConfigError
 from analysis.linear.margins import margins
 from analysis.model.closed_loop import ClosedLoop
 from analysis.model.controllers import law_of
-from analysis.model.coordinates import absolute_from_error, arc_pose, error_from_absolute
+from analysis.model.coordinates import absolute_from_error, arc_pose, error_from_absolute, hitch_offsets
 from analysis.model.gains import gain_names, gain_vector, gains_to_overrides
 from analysis.roa.estimate import CONVERGED, classify
 from analysis.studies.paper import paper_row
@@ -113,8 +113,8 @@ def simulated_basin(cfg: Config, rows: np.ndarray, settings: ParetoSettings | No
         X = np.zeros((B * K * 2, N + 2))
         X[:, 0] = np.concatenate([offsets.ravel(), -offsets.ravel()])
         cp = np.tile(np.repeat(rows, K, axis=0), (2, 1))
-        res = simulate_batch(run_cfg, path, absolute_from_error(X, L, ref, cfg.run.reverse), cparams=cp)
-        final = error_from_absolute(res.final_state, L, 0.0, cfg.run.reverse)
+        res = simulate_batch(run_cfg, path, absolute_from_error(X, L, ref, cfg.run.reverse, hitch_offsets(cfg)), cparams=cp)
+        final = error_from_absolute(res.final_state, L, 0.0, cfg.run.reverse, hitch_offsets(cfg))
         ok = classify(res.status, final, x_end, (r.converged_tol_m, r.converged_tol_rad)) == CONVERGED
         return (ok[: B * K] & ok[B * K:]).reshape(B, K)
 

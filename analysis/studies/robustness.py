@@ -308,6 +308,10 @@ def linear_envelope(cfg: Config, name: str, kappa: float = 0.0,
                 prev = v
         if limits[side] is None:
             notes[side] = f"stable up to the end of the range, {end:g} {f.unit}"
+        else:
+            past = linear_point(cfg, name, limits[side] + 1e-6 * (end - nom), kappa, s)
+            if past["note"]:  # not an eigenvalue crossing: the unsaturated equilibrium ends there
+                notes[side] = f"the unsaturated equilibrium ends at {limits[side]:.4g} {f.unit}: {past['note']}"
         if euler[side] is not None and name != "delay":
             past = linear_point(cfg, name, euler[side] + 1e-6 * (end - nom), kappa, s)
             if past["euler_flip"]:

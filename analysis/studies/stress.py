@@ -29,7 +29,7 @@ from analysis.config.feasibility import InfeasiblePathWarning
 from analysis.config.params import Config
 from analysis.config.paths import DEFAULT_DIMENSIONS, Segment, builtin_path, from_profile
 from analysis.model.controllers import law_of
-from analysis.model.coordinates import absolute_from_error
+from analysis.model.coordinates import absolute_from_error, hitch_offsets
 
 __all__ = ["CASES", "StressResult", "circle_with_curvature_step", "stress_cases"]
 
@@ -54,7 +54,7 @@ def _start(cfg: Config, path, offset_m: float = 0.0, heading_rad: float = 0.0) -
     x[0, :2] = offset_m, -heading_rad
     L = np.array([cfg.vehicle.L0_m, *cfg.vehicle.L_m], dtype=float)
     ref = (float(path.x[0]), float(path.y[0]), float(path.theta[0]))
-    return absolute_from_error(x, L, ref, cfg.run.reverse)[0]
+    return absolute_from_error(x, L, ref, cfg.run.reverse, hitch_offsets(cfg))[0]
 
 
 @dataclass(frozen=True, eq=False)
