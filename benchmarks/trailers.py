@@ -37,12 +37,14 @@ def start_config(N: int):
     base["bsrvh"]["K_psi"] = ([2.0, 1.0] + [1.0] * N)[:N]
     base["lookahead"]["L_min_m"] = [2.0 + 0.4 * i for i in range(N + 1)]
     base["run"]["v0_m_s"] = v0
+    base["slip"]["angle_deg"] = [0.0] * (N + 1)
     from analysis.config.params import _build
 
     return _build(base)
 
 
 def study(N: int, budget: int) -> dict:
+    from analysis.errors import ConfigError
     from analysis.linear.margins import margins
     from analysis.model.closed_loop import ClosedLoop
     from analysis.model.gains import gain_vector
@@ -63,7 +65,14 @@ def study(N: int, budget: int) -> dict:
     simulate(cfg, "straight")
     out["first_run_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    res = tune(cfg, budget=budget, seed=0, progress=False)
+    try:
+        res = tune(cfg, budget=budget, seed=0, progress=False)
+    except ConfigError as exc:  # no gains found: the row says so and where it stopped
+        out["tune_s"] = time.perf_counter() - t
+        out["tune_error"] = str(exc)
+        lin = ClosedLoop(cfg).linearize(0.0)
+        out["start_max_re_1_s"] = float(max(lin.eigenvalues_ct.real))
+        return out
     out["tune_s"] = time.perf_counter() - t
     best = res.config()
     out["gains"] = dict(zip(["K_ct", "K_soft", "K_head", *[f"K_psi{i}" for i in range(1, N + 1)]],
@@ -92,9 +101,13 @@ def main(argv=None) -> int:
     ap.add_argument("--max-n", type=int, default=6)
     ap.add_argument("--budget", type=int, default=120)
     ap.add_argument("--out", default="docs/figures/trailers.json")
+    ap.add_argument("--min-n", type=int, default=1)
     args = ap.parse_args(argv)
     rows = []
-    for N in range(1, args.max_n + 1):
+    if args.min_n > 1 and os.path.exists(args.out):  # extend an earlier run
+        with open(args.out, encoding="utf-8") as fh:
+            rows = [r for r in json.load(fh)["rows"] if r["N"] < args.min_n]
+    for N in range(args.min_n, args.max_n + 1):
         t = time.perf_counter()
         row = study(N, args.budget)
         row["total_s"] = time.perf_counter() - t

@@ -22,7 +22,7 @@ def envelope_rows(entry: dict) -> list[str]:
             continue
         for side in ("lower", "upper"):
             lin, eu, sim = c["linear_limit"][side], c["euler_limit"][side], c["simulated_limit"][side]
-            if side == "lower" and c["notes"][side] == "one-sided factor":
+            if side == "lower" and entry["factor"] in ("delay", "lag"):  # one-sided factors
                 continue
             curves = " / ".join(_f(cur["linear_limit"][side]) for cur in c.get("curves", {}).values())
             agree = c["agreement"][side]

@@ -91,8 +91,13 @@ def monte_carlo_figure(res):
             p95 = [r["paths"][p]["rmse_p95_m"] for r in rows]
             style = dict(ls=styles[k % 3], marker=markers.get(p, "."), color=colors.get(p), label=f"{name}, {p}",
                          mfc="none" if k else None)
-            axes[0].plot(xs, rate, **style)
-            axes[1].semilogy(xs, p95, **style)
+            # noise: hitch-angle and position levels are separate series (no line between the two kinds)
+            cut = [j for j in range(1, len(rows)) if res.factor == "noise" and rows[j]["sigma_pos_m"] > 0
+                   and rows[j - 1]["sigma_pos_m"] == 0]
+            for lo, hi in zip([0, *cut], [*cut, len(rows)]):
+                axes[0].plot(xs[lo:hi], rate[lo:hi], **style)
+                axes[1].semilogy(xs[lo:hi], p95[lo:hi], **style)
+                style.pop("label", None)
         if labels is not None:
             for ax in axes:
                 ax.set_xticks(xs, labels, rotation=30, fontsize=8)
