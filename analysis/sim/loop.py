@@ -320,6 +320,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
     def loop(model, ref, stop, command, cparams, state0, delta0, rec, index):
         L = model.L
         a_off = model.a
+        tan_alpha = model.tan_alpha
         v0 = model.v0
         dt = model.dt
         sin_psi_max = model.sin_psi_max
@@ -340,7 +341,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
         if sensed or slipping:
             np.random.seed(model.seed + index)
         if slipping:  # the run's slip: the configured angles plus one bounded draw per axle
-            tan_a = model.tan_alpha.copy()
+            tan_a = tan_alpha.copy()
             if model.slip_random > 0.0:
                 for i in range(n + 1):
                     tan_a[i] = math.tan(math.atan(tan_a[i]) + model.slip_random * (2.0 * np.random.random() - 1.0))
@@ -367,19 +368,26 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             chain_geometry(state, L, a_off, v_law, pos, vel, trig)
             if k > 0 and jackknifed(trig, stop.cos_jk):
                 return state, k, JACKKNIFE, j, delta_prev
+            # two copies of the reference and control calls, not one call on aliased arrays: an alias of an array
+            # costs reference-count updates every step (998 -> 751 ns per step, benchmarks/bench.py --quick --sim)
             if sensed:  # the controller sees the measured state; the e_y recorded is the true one (below)
                 measure(state, model.sense, meas)
                 chain_geometry(meas, L, a_off, v_law, pos_m, vel_m, trig_m)
-                c_state, c_pos, c_vel = meas, pos_m, vel_m
+                if exact:
+                    xr, yr, thr = project(pos_m[n, 0], pos_m[n, 1], ref.curvature)
+                else:
+                    j = nearest_in_window(pos_m[n, 0], pos_m[n, 1], px, py, j, ref.window, ref.step_max)
+                    xr, yr, thr = reference_point(pos_m[n, 0], pos_m[n, 1], px, py, pth, j, ref.interpolate)
+                cmd = control(model.code, cparams, meas, pos_m, vel_m, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
+                              model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
             else:
-                c_state, c_pos, c_vel = state, pos, vel
-            if exact:
-                xr, yr, thr = project(c_pos[n, 0], c_pos[n, 1], ref.curvature)
-            else:
-                j = nearest_in_window(c_pos[n, 0], c_pos[n, 1], px, py, j, ref.window, ref.step_max)
-                xr, yr, thr = reference_point(c_pos[n, 0], c_pos[n, 1], px, py, pth, j, ref.interpolate)
-            cmd = control(model.code, cparams, c_state, c_pos, c_vel, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
-                          model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
+                if exact:
+                    xr, yr, thr = project(pos[n, 0], pos[n, 1], ref.curvature)
+                else:
+                    j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, ref.window, ref.step_max)
+                    xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, ref.interpolate)
+                cmd = control(model.code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
+                              model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
             if sensed:
                 errs[0] = -math.sin(thr) * (pos[n, 0] - xr) + math.cos(thr) * (pos[n, 1] - yr)
             u = cmd
@@ -425,7 +433,7 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             if slipping:
                 euler_step(state, L, a_off, tan_a, v_true, delta, dt, vel, trig, nxt)
             else:
-                euler_step(state, L, a_off, model.tan_alpha, v_true, delta, dt, vel, trig, nxt)
+                euler_step(state, L, a_off, tan_alpha, v_true, delta, dt, vel, trig, nxt)
             state, nxt = nxt, state  # no copy
             delta_prev = delta
 
