@@ -10,6 +10,9 @@ import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from analysis.studies.robustness_study import mc_label  # noqa: E402 - the CLI's own label
+
 
 def _f(v, nd=4):
     return "–" if v is None else f"{v:.{nd}g}"
@@ -35,8 +38,7 @@ def mc_rows(entry: dict) -> list[str]:
     rows = []
     for name, c in entry["controllers"].items():
         for r in c.get("monte_carlo", []):
-            label = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()
-                              if k not in ("paths", "error"))
+            label = mc_label(r)
             if "error" in r:
                 rows.append(f"| {entry['factor']} | {name} | {label} | {r['error']} | | |")
                 continue

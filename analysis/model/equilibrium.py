@@ -94,6 +94,12 @@ def _turn_functions(N: int, reverse: bool, feedforward: bool = False, offsets: b
     return turn, path_r
 
 
+def _corrected_heading_error(cfg: Config, e_y: float, e_theta: float) -> float:
+    """Eq. (15) at a steady state found by Newton: ``e_theta - atan(K_ct e_y / (K_soft + |v0|))`` (rad)."""
+    g = cfg.bsrvh
+    return e_theta - math.atan(g.K_ct * e_y / (g.K_soft + abs(cfg.run.v0_m_s)))
+
+
 def _turn_rate_speed(cfg: Config, kappa: float, delta: float, e_y: float) -> tuple[float, float]:
     """Common turn rate (rad/s) and last-axle longitudinal speed (m/s) of a steady state found by Newton.
 
@@ -133,7 +139,7 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
     if kappa == 0.0 and getattr(model, "slip", False):  # the chain crabs: the straight equilibrium moves
         x = tuple(float(v) for v in model.newton_equilibrium(0.0, np.zeros(N + 2 + len(extra))))
         delta = x[-1] if model.steering_state else float(model.delta_cmd(np.array(x), 0.0)[0])
-        e_h = x[1] - math.atan(cfg.bsrvh.K_ct * x[0] / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
+        e_h = _corrected_heading_error(cfg, x[0], x[1])
         _, u_N = _turn_rate_speed(cfg, 0.0, delta, x[0])
         return Equilibrium(kappa=0.0, x=x, psi_rad=tuple(x[2 + N - i] for i in range(1, N + 1)), delta_rad=delta,
                            omega_rad_s=0.0, e_y_m=x[0], e_theta_rad=x[1], e_h_rad=e_h, u_N_m_s=u_N)
@@ -184,7 +190,7 @@ def steady_state(model, kappa: float = 0.0) -> Equilibrium:
         psi = [x[2 + model.N - i] for i in range(1, model.N + 1)]
         delta = float(model.delta_cmd(np.array(x), kappa)[0]) if not model.steering_state else x[ps]
         e_y = x[0]
-        e_h = x[1] - math.atan(cfg.bsrvh.K_ct * e_y / (cfg.bsrvh.K_soft + abs(v0)))  # Eq. (15)
+        e_h = _corrected_heading_error(cfg, e_y, x[1])
         omega, u_N = _turn_rate_speed(cfg, kappa, delta, e_y)
         R = ()
         ratios = np.abs(model.ratios(np.array(x), kappa))

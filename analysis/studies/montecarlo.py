@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 
 from analysis.config.methods import RobustnessSettings
-from analysis.config.params import Config, load_config
+from analysis.config.params import Config
 from analysis.errors import ConfigError
 
 __all__ = ["CURVED_PATHS", "MC_VALUES", "mc_config", "mc_point", "monte_carlo"]
@@ -149,5 +149,3 @@ def monte_carlo(cfg: Config, name: str, settings: RobustnessSettings | None = No
         entry["paths"] = {p: entry["paths"][p] for p in paths if p in entry["paths"]}
     return out
 
-
-_ = load_config  # re-exported for the examples

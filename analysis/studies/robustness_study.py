@@ -25,7 +25,7 @@ from analysis.config.params import Config, load_config
 from analysis.errors import ConfigError
 from analysis.studies.robustness import FACTORS, agreement, linear_envelope, simulated_limit
 
-__all__ = ["OFFAXLE_OFFSETS_M", "RobustnessResult", "gain_sets", "offaxle_comparison", "robustness_study"]
+__all__ = ["OFFAXLE_OFFSETS_M", "RobustnessResult", "gain_sets", "mc_label", "offaxle_comparison", "robustness_study"]
 
 #: Hitch offsets (m, the same on every hitch) of the on-axle against offset-aware comparison.
 OFFAXLE_OFFSETS_M = (-0.6, -0.3, 0.3, 0.6)
@@ -56,6 +56,12 @@ def gain_sets(cfg: Config, which: str = "both") -> dict[str, Config]:
         else:
             out["bsrvh-ff-robust"] = load_config(robust_config_path(cfg.N))
     return out
+
+
+def mc_label(row: dict) -> str:
+    """The factor value of a Monte Carlo row as text: ``"value 0.2"``, ``"sigma_psi_deg 0.5, sigma_pos_m 0"``."""
+    return ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()
+                     if k not in ("paths", "error"))
 
 
 @dataclass(frozen=True)
@@ -96,8 +102,7 @@ class RobustnessResult:
                                   for p, r in row["paths"].items())
                 lines.append(f"  {name} a = {row['a_m']:+g} m, {row['law']}: {cells}")
             for row in c.get("monte_carlo", []):
-                label = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()
-                                  if k not in ("paths", "error"))
+                label = mc_label(row)
                 if "error" in row:
                     lines.append(f"  {name} MC {label}: {row['error']}")
                     continue
