@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from analysis.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,12 +39,21 @@ def test_closed_pipe_is_silent():
     assert p.wait(timeout=120) == 141 and err == ""
 
 
-def test_ctrl_c_gives_one_line_and_130():
+@pytest.mark.slow
+@pytest.mark.parametrize("after_s", [1.5, 4.0, 8.0])
+def test_ctrl_c_gives_one_line_and_130(after_s):
+    """At any phase (imports, symbolic build, IPOPT level search, compiled batch): one line, exit 130, promptly.
+
+    Before analysis.interrupt, 4 s and 12 s in were swallowed by CasADi and by an llvmlite callback (exit 0).
+    """
     p = subprocess.Popen([*BSRVH, "roa", "--grid", "61", "--samples", "5000"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, cwd=ROOT)
-    time.sleep(5.0)
+    time.sleep(after_s)
     p.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
     _, err = p.communicate(timeout=120)
     text = err.decode()
     assert p.returncode == 130, text[-500:]
-    assert "Traceback" not in text and text.rstrip().splitlines()[-1].strip().endswith("bsrvh: interrupted")
+    lines = [ln for ln in text.splitlines() if ln.strip() and "\r" not in ln and not ln.startswith("roa ")]
+    assert "Traceback" not in text and "WARNING" not in text and lines[-1].strip().endswith("bsrvh: interrupted")
+    assert time.monotonic() - t0 < 15.0  # a compiled batch chunk or one IPOPT solve, not the rest of the run

@@ -73,7 +73,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
+    from analysis import interrupt
+
     os.environ.setdefault("MPLBACKEND", "Agg")  # files only; worker processes inherit it
+    with interrupt.guard():
+        code = _run(argv)
+        if interrupt.interrupted() and code != 130:  # swallowed by a library and the command then finished
+            interrupt.stop()
+            print("bsrvh: interrupted", file=sys.stderr)
+            code = 130
+    return code
+
+
+def _run(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         import logging
@@ -107,6 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version
         return int(exc.code or 0)
     except KeyboardInterrupt:
+        from analysis import interrupt
+
+        interrupt.stop()
         print("bsrvh: interrupted", file=sys.stderr)
         return 130
 

@@ -43,6 +43,7 @@ from analysis.model.coordinates import hitch_offsets
 from analysis.config.methods import ROASettings
 from analysis.config.params import Config
 from analysis.errors import ConfigError
+from analysis import interrupt
 from analysis.config.paths import C_RADIUS_M, Segment, from_profile
 from analysis.sim.simulate import simulate_batch
 
@@ -135,7 +136,8 @@ def _nlp_min_level(model: ClosedLoop, C: np.ndarray, x_eq: np.ndarray, constrain
     best, arg, feasible = math.inf, np.zeros(n), 0
     gfun = ca.Function("g", [y], [g])
     for y0 in starts:
-        sol = solver(x0=y0, lbg=[0.0, eps * eps], ubg=[ca.inf, ca.inf])
+        with interrupt.deferred():  # CasADi would swallow Ctrl-C and return a failed solve
+            sol = solver(x0=y0, lbg=[0.0, eps * eps], ubg=[ca.inf, ca.inf])
         ys = np.array(sol["x"]).ravel()
         gv = np.array(gfun(ys)).ravel()
         if gv[0] >= -1e-9 and gv[1] >= eps * eps * (1 - 1e-6) and np.all(np.isfinite(ys)):

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import functools
 import math
+import types
 from typing import NamedTuple
 
 import numpy as np
@@ -466,13 +467,12 @@ def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = Fal
     Path reference, Eq. (28) and completion / timeout / jackknife termination; the loop is inlined into the
     ``prange`` body (module docstring). Memoised: each combination compiles once.
     """
-    metrics_loop = step_loop(Metrics, False, True, bool(scaled), False, bool(sensed), bool(varying), bool(slipping))
+    flags = (bool(scaled), bool(sensed), bool(varying), bool(slipping))
 
-    @njit(cache=True, parallel=True, error_model="numpy")
     def batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j,
               o_state, o_delta):
         # outputs as separate arguments: writes into a tuple's arrays would be dropped here (module docstring)
-        n = model.L.shape[0] - 1
+        n = model.L.shape[0] - 1 + 0 * len(flags)  # `flags` is the closure cell that keys numba's cache
         for b in prange(states0.shape[0]):
             cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
             rec = metrics_record(n)
@@ -487,7 +487,14 @@ def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = Fal
             o_state[b, :] = last
             o_delta[b] = d_last
 
-    return batch
+    # The inlined loop is a *global* of this function, in its own namespace per combination, and the closure holds
+    # only the flags: numba keys its on-disk cache on the pickled closure cells, and a dispatcher pickles with a
+    # per-process random id, so a closure over the loop missed the cache in every new process (it recompiled the
+    # batch, about 5 s, and appended one more entry to the cache index each time).
+    namespace = dict(globals(), metrics_loop=step_loop(Metrics, False, True, *flags[:1], False, *flags[1:]))
+    fn = types.FunctionType(batch.__code__, namespace, batch.__name__, batch.__defaults__, batch.__closure__)
+    fn.__qualname__ = batch.__qualname__
+    return njit(cache=True, parallel=True, error_model="numpy")(fn)
 
 
 def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, states0: np.ndarray,
