@@ -7,6 +7,8 @@ folder that did not exist yet while ``linearize --figures`` created it.
 
 from __future__ import annotations
 
+import json
+import re
 import time
 
 import pytest
@@ -67,3 +69,25 @@ def test_simulate_exports_the_time_series_with_units(tmp_path, suffix):
     else:
         got = np.load(out)
         assert all(np.array_equal(got[k], v) for k, v in ref.items())
+
+
+_COMPLEX_TEXT = re.compile(r"^\(?[-+]?[0-9.e+-]+[-+][0-9.e]+j\)?$")
+
+
+def _complex_strings(x, where="") -> list:
+    """Paths of JSON strings that spell a complex number (the one format is ``[re, im]``)."""
+    if isinstance(x, dict):
+        return [p for k, v in x.items() for p in _complex_strings(v, f"{where}.{k}")]
+    if isinstance(x, list):
+        return [p for i, v in enumerate(x) for p in _complex_strings(v, f"{where}[{i}]")]
+    return [where] if isinstance(x, str) and _COMPLEX_TEXT.match(x.replace(" ", "")) else []
+
+
+@pytest.mark.parametrize("argv", [["roa", "--grid", "3", "--samples", "2", "--no-progress", "--json"],
+                                  ["linearize", "--json"]])
+def test_json_writes_complex_numbers_as_re_im_pairs(capsys, argv):
+    """Before, ``roa --json`` wrote eigenvalues as ``"(-0.026+1.046j)"`` while the others wrote ``[re, im]``."""
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert _complex_strings(data) == []
+    assert _complex_strings({"x": "(-0.026+1.046j)"}) == [".x"]  # the check can fail

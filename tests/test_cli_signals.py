@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.signals import popen_interruptible
+
 from analysis.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,8 +48,8 @@ def test_ctrl_c_gives_one_line_and_130(after_s):
 
     Before analysis.interrupt, 4 s and 12 s in were swallowed by CasADi and by an llvmlite callback (exit 0).
     """
-    p = subprocess.Popen([*BSRVH, "roa", "--grid", "61", "--samples", "5000"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, cwd=ROOT)
+    p = popen_interruptible([*BSRVH, "roa", "--grid", "61", "--samples", "5000"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=ROOT)
     time.sleep(after_s)
     p.send_signal(signal.SIGINT)
     t0 = time.monotonic()

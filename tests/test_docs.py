@@ -84,3 +84,31 @@ def test_package_root_api_is_lazy_and_complete():
 
     for name in analysis.__all__:
         assert getattr(analysis, name) is not None
+
+
+def test_findings_page_states_the_report_verdicts():
+    """#17: docs/findings.md said "holds" where the report said "partly" and "3 mm" where it probed 0.3 m. Its
+    table is now generated from a report's findings (docs/gen_findings.py -> docs/figures/findings.json)."""
+    import json
+
+    import gen_findings
+
+    data = json.loads(gen_findings.JSON.read_text(encoding="utf-8"))
+    page = gen_findings.page_table(gen_findings.PAGE.read_text(encoding="utf-8"))
+    assert page == gen_findings.table(data["findings"])
+    assert {f["verdict"] for f in data["findings"]} <= {"holds", "partly", "does not hold"}
+    assert gen_findings.table(data["findings"][:-1]) != page  # the comparison can fail
+
+
+def test_findings_claims_are_the_ones_the_report_checks():
+    """Every claim in docs/figures/findings.json is one the findings code states (no claim left from an old
+    report); claims are compared on their text up to the first number, which f-strings may fill in."""
+    import json
+
+    import gen_findings
+
+    source = "".join((ROOT / "analysis" / "report" / f).read_text(encoding="utf-8") for f in ("findings.py", "robust.py"))
+    flat = re.sub(r'"\s*\n\s*(f?)"', "", source)  # join implicitly concatenated literals
+    for f in json.loads(gen_findings.JSON.read_text(encoding="utf-8"))["findings"]:
+        stem = re.split(r"\d", f["claim"], maxsplit=1)[0][:40]
+        assert stem in flat, f["claim"]

@@ -15,6 +15,13 @@ import time
 import pytest
 
 from analysis import interrupt
+from tests.signals import python_sigint
+
+
+@pytest.fixture(autouse=True)
+def _terminal_sigint():
+    with python_sigint():
+        yield
 
 
 def _swallowing_work(seconds: float) -> str:
@@ -40,6 +47,13 @@ def test_swallowed_interrupt_is_redelivered():
         _swallowing_work(5.0)
     assert time.monotonic() - t0 < 0.2 + 1.0 + 4 * interrupt.REPEAT_S  # not the 5 s of the swallowing work
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_an_ignored_sigint_stays_ignored():
+    """Started with SIGINT ignored (``nohup``, ``cmd &`` in a script): the guard leaves it so."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with interrupt.guard():
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 
 def test_without_the_guard_the_interrupt_is_lost():

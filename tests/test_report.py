@@ -114,3 +114,42 @@ def test_one_margins_table_from_the_linearization(monkeypatch, tmp_path):
     nq = sec.data["nyquist"][sections.case_key("N = 2 (paper gains)", 0.0)]
     assert (nq["open_loop_rhp_poles"], nq["encirclements"], nq["closed_loop_rhp_poles"]) == (2, -2, 0)
     assert any(b["kind"] == "figure" and "Nyquist" in b["caption"] for b in sec.blocks)
+
+
+def test_equations_are_typeset_as_mathml_offline():
+    """#17: the report showed 28 equations as raw LaTeX; now MathML (no script, no font download)."""
+    from derivations.summary import derivation_equations
+
+    eqs = derivation_equations(2)
+    page = to_html(Report([Section("derivation", "D").equations("N = 2", eqs)], {"build_time_s": 0.0}), ".")
+    assert page.count('<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">') == len(eqs) >= 28
+    assert "<script" not in page and "<link" not in page and "http" not in page.replace(
+        "http://www.w3.org/1998/Math/MathML", "")
+    assert "<mfrac>" in page and "<msub>" in page  # structure, not LaTeX text in a <pre>
+    assert r"\frac" in page  # the LaTeX source stays one click away (details)
+
+
+def test_summary_comes_first_with_verdicts_figures_and_setup():
+    from analysis.config.params import load_config
+    from analysis.config.provenance import provenance
+    from analysis.report.context import Context
+    from analysis.report.summary import summary_section
+
+    cfg = load_config(trailers=2)
+    ctx = Context({2: cfg}, ".", lambda s: None)
+    ctx.provenance = {2: provenance(cfg, None)}
+    ctx.results["robust"] = {"N2_designs": [dict(label="paper gains, bsrvh", hurwitz=True, zeta_min=0.0213,
+                                                 slowest_decay_1_s=0.0261, gain_margin=0.922, phase_margin_deg=48.1,
+                                                 delay_margin_s=0.469, basin_e_y_m=0.00234,
+                                                 proof=dict(grade="proved-interval", e_y_m=0.000178))]}
+    findings = Section("findings", "F")
+    findings.data = {"findings": [dict(claim="a", verdict="holds", source="x"),
+                                  dict(claim="b", verdict="does not hold", source="y"),
+                                  dict(claim="c", verdict="partly", source="z")]}
+    sec = summary_section(ctx, findings)
+    assert sec.data["verdict_counts"] == {"holds": 1, "partly": 1, "does not hold": 1}
+    verdicts, figures = [b for b in sec.blocks if b["kind"] == "table"]
+    assert [r[1] for r in verdicts["rows"]] == ["holds", "partly", "does not hold"]
+    assert figures["rows"][0][-2:] == ["2.34 mm", "0.178 mm (proved-interval)"]
+    assert "the paper's setup" in sec.blocks[-1]["text"]
+    assert sec.data["key_figures"][0]["basin_e_y_m"] == 0.00234

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.signals import popen_interruptible
+
 from analysis.cli import main
 from analysis.report.build import OUTPUTS, check_out_dir, staged_output
 
@@ -74,8 +76,8 @@ def test_complete_build_replaces_only_its_outputs(tmp_path):
 @pytest.mark.slow
 def test_interrupted_report_leaves_the_previous_one(tmp_path):
     before = _previous_report(tmp_path)
-    p = subprocess.Popen([sys.executable, "-m", "analysis", "report", "--out", str(tmp_path), "--no-progress"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    p = popen_interruptible([sys.executable, "-m", "analysis", "report", "--out", str(tmp_path), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
     time.sleep(8.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)

@@ -3,6 +3,7 @@
 Every section is filled from a result object's ``to_dict()`` / ``plot()`` (or its fields): the
 report formats, it does not recompute what a result object holds. Sections, in order:
 
+summary (:mod:`analysis.report.summary`: verdicts, key figures, the setup against the paper's; built last);
 configuration; derivation summary (:mod:`derivations.summary`, LaTeX); Table 2 and Table 3 beside the
 paper (:mod:`analysis.studies.reproduce`); equilibria; linearisation and Hurwitz (Eq. 23 against the full
 chain); margins; ultimate bounds and saturation (:mod:`analysis.bounds.trajectory`); region of attraction
@@ -30,6 +31,7 @@ from analysis.errors import ConfigError
 from analysis.report import findings as report_findings
 from analysis.report import sections as report_sections
 from analysis.report.context import ROA_SETTINGS, Context, Report, estimate_roa
+from analysis.report.summary import summary_section
 
 __all__ = ["OUTPUTS", "ROA_SETTINGS", "build_report", "check_out_dir", "resolve_configs", "staged_output"]
 
@@ -136,9 +138,10 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
         t1 = time.perf_counter()
         ctx.progress("findings")
         sections.append(report_findings.findings_section(ctx))
+        sections.append(summary_section(ctx, sections[-1]))
         times["findings"] = round(time.perf_counter() - t1, 2)
         bar.update(1)
-        order = {k: i for i, k in enumerate([*report_sections.DISPLAY, "findings"])}
+        order = {k: i for i, k in enumerate(["summary", *report_sections.DISPLAY, "findings"])}
         sections.sort(key=lambda sec: order.get(sec.key, len(order)))
     finally:
         bar.close()

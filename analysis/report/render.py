@@ -1,7 +1,9 @@
 """Writers of ``bsrvh report``: one self-contained HTML file, Markdown with ``figures/*.png``, JSON.
 
-The HTML embeds every figure as a base64 PNG and has no external assets (no CDN, no MathJax): the
-equations are shown as their LaTeX source.
+The HTML embeds every figure as a base64 PNG and has no external assets (no CDN, no MathJax, no script): the
+equations are typeset as MathML, converted from sympy's LaTeX by ``latex2mathml`` and rendered natively by the
+browser (Chromium >= 109, Firefox, Safari), with the LaTeX source one click away. The Markdown keeps ``$$ ... $$``
+blocks.
 
 Examples
 --------
@@ -23,7 +25,20 @@ import re
 
 from analysis.report.context import Report
 
-__all__ = ["to_html", "to_markdown", "write_report"]
+__all__ = ["mathml", "to_html", "to_markdown", "write_report"]
+
+
+def mathml(latex: str) -> str:
+    """``latex`` (as ``sympy.latex`` writes it) as a display MathML element.
+
+    Examples
+    --------
+    >>> mathml(r"\\dot{\\theta}_{2} = \\frac{v_{1}}{L_{2}}").startswith('<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">')
+    True
+    """
+    from latex2mathml.converter import convert
+
+    return convert(latex, display="block")
 
 _CSS = """
 body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;background:#fafafa}
@@ -36,7 +51,9 @@ th,td{border:1px solid #d5d5d8;padding:3px 7px;text-align:left;vertical-align:to
 th{background:#f3f3f6;position:sticky;top:0} tr:nth-child(even) td{background:#fbfbfd}
 caption{caption-side:bottom;text-align:left;font-size:12px;color:#555;padding:4px 0}
 pre{background:#f6f6f8;border:1px solid #e2e2e6;padding:6px 8px;overflow-x:auto;font-size:12px;white-space:pre}
-pre.tex{white-space:pre-wrap;word-break:break-word;margin:2px 0 10px}
+pre.tex{white-space:pre-wrap;word-break:break-word;margin:2px 0 6px}
+.eq{overflow-x:auto;padding:4px 2px 2px;font-size:17px} .eq math{display:block;math-style:normal}
+details.src summary{font-size:11px;color:#666;cursor:pointer} details.src{margin:0 0 10px}
 .eq-head{font-size:13px;margin-top:8px} .eq-head b{color:#0b5394}
 figure{margin:12px 0 20px} figure img{max-width:100%;border:1px solid #e4e4e8}
 figcaption{font-size:12px;color:#555}
@@ -80,8 +97,9 @@ def _html_block(b: dict, out_dir: str, findings: bool) -> str:
         return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
     if k == "equations":
         items = "".join(f'<div class="eq-head"><b>{html.escape(e["label"])}</b> {html.escape(e["title"])} '
-                        f'<code>{html.escape(e["key"])}</code></div><pre class="tex">{html.escape(e["latex"])}</pre>'
-                        for e in b["items"])
+                        f'<code>{html.escape(e["key"])}</code></div><div class="eq">{mathml(e["latex"])}</div>'
+                        f'<details class="src"><summary>LaTeX</summary><pre class="tex">{html.escape(e["latex"])}'
+                        "</pre></details>" for e in b["items"])
         return f"<details{' open' if b.get('open', True) else ''}><summary>{html.escape(b['title'])}</summary>{items}</details>"
     if k == "figure":
         return (f'<figure><img alt="{html.escape(b["file"])}" src="{_img(out_dir, b["file"])}">'
@@ -103,7 +121,7 @@ def to_html(rep: Report, out_dir: str) -> str:
         if not s.available:
             parts.append(f'<div class="na">{_inline(s.note)}</div>')
         for b in s.blocks:
-            parts.append(_html_block(b, out_dir, s.key == "findings"))
+            parts.append(_html_block(b, out_dir, s.key in ("findings", "summary")))
         parts.append("</section>")
     return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>BS-RVH stability report</title>"
             f"<style>{_CSS}</style></head><body><main>{''.join(parts)}</main></body></html>\n")

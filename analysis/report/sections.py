@@ -534,7 +534,7 @@ def _roa(ctx: Context) -> Section:
                      "; ".join(f"{a * 1e3:.3g} / {b * 1e3:.3g}" for a, b in zip(c["psi_rad"], s["psi_rad"])),
                      f"{smp['n']}: {smp['converged']} / {smp['jackknifed']} / {smp['timeout']}",
                      f"{d['details']['inside_estimate_samples']}, {d['inside_estimate_failures']}",
-                     eig_text([complex(x) for x in d["details"]["eigenvalues"]], 3)])
+                     eig_text(d["details"]["eigenvalues"], 3)])
         data[f"N{n}_{eq}"] = d
         for fig, sl in zip(r.plot(None), r.slices):
             i, j = sl["axes"]

@@ -385,7 +385,8 @@ class ROAResult:
             inside_estimate_failures=self.inside_failures,
             details=dict(
                 equilibrium=self.equilibrium, trailers=self.N, kappa_inv_m=ly.kappa,
-                state_order=self.names, x_eq=ly.x_eq.tolist(), eigenvalues=[str(e) for e in np.linalg.eigvals(ly.A)],
+                state_order=self.names, x_eq=ly.x_eq.tolist(),
+                eigenvalues=[[float(e.real), float(e.imag)] for e in np.linalg.eigvals(ly.A)],  # [re, im], as everywhere
                 P=ly.P.tolist(), lyapunov_level_saturation_free=float(ly.level_free),
                 estimate_axis_extent_saturation_free=self._extent(ly.axis_extent(ly.level_free)),
                 level_nlp=float(ly.level_nlp), level_jackknife_box=float(ly.level_box),

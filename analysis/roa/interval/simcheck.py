@@ -28,7 +28,7 @@ Examples
 >>> from analysis.config.methods import ProofSettings
 >>> from analysis.roa.interval.certify import certify
 >>> cfg = load_config()
->>> cert = certify(cfg, "ct", 0.0, settings=ProofSettings(budget_s=10, workers=1))
+>>> cert = certify(cfg, "ct", 0.0, settings=ProofSettings(budget_s=20, workers=1))  # a wall-time budget
 >>> chk = simulate_certificate(cfg, cert, n=40)
 >>> chk.n, chk.failures, chk.to_dict()["model"]
 (40, 0, 'ct')
