@@ -12,7 +12,13 @@ Examples
 
 from __future__ import annotations
 
-__all__ = ["prepare_figure_dir", "prepare_figure_file", "prepare_series_file", "write_series", "write_text_atomic"]
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["jsonable", "prepare_figure_dir", "prepare_figure_file", "prepare_series_file", "write_series",
+           "write_text_atomic"]
 
 
 def write_text_atomic(path: str, text: str) -> None:
@@ -113,3 +119,22 @@ def write_series(path: str, columns: dict) -> None:
     data = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
     np.savetxt(buf, data, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
     write_text_atomic(path, buf.getvalue())
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON types; NaN/inf become ``None``, complex numbers ``[re, im]``, arrays lists."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, (complex, np.complexfloating)):
+        return [jsonable(x.real), jsonable(x.imag)]
+    return x

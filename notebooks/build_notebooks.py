@@ -211,8 +211,47 @@ proves a region (docs/roa_proof.md):"""),
     ("code", """print([round(c, 1) if c is not None else None for c in d["details"]["conservatism"]])"""),
 ]
 
+BIFURCATION = [
+    ("md", """# Why the basin is millimetres: Hopf point, periodic orbit, describing function
+
+At the paper's gains the closed loop (N = 2, straight line) is Hurwitz with a barely damped pair, and its basin is
+about 2.3 mm of lateral offset. This notebook follows the pair in K_head to its Hopf point, classifies it by the
+first Lyapunov coefficient, finds the periodic orbit of the continuous-time model with the steering-angle limit by
+shooting, and compares it with the describing-function prediction (`analysis.nonlinear`, `bsrvh bifurcation`,
+docs/bifurcation.md). Grids are small so that the notebook runs headless in CI."""),
+    ("code", """import math
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from analysis.config.params import load_config
+from analysis.linear.linearize import linearize
+from analysis.model.closed_loop import ClosedLoop
+from analysis.nonlinear.hopf import hopf_points
+from analysis.nonlinear.describing import predict_limit_cycle
+
+cfg = load_config()
+(h,) = hopf_points(cfg, "K_head", np.linspace(0.3, 1.5, 25))
+print(f"Hopf point at K_head = {h.value:.5f} 1/s, omega = {h.omega_rad_s:.4f} rad/s, l1 = {h.l1:+.4f} ({h.criticality})")"""),
+    ("md", """The describing function of the angle limit (then the rate limit) at the steering input: the loop is only
+conditionally stable (lower gain margin 0.92), so the cycle sits where the saturation has lowered the effective gain
+to the gain margin."""),
+    ("code", """lin = linearize(cfg)
+d = predict_limit_cycle(lin, math.radians(cfg.limits.delta_max_deg), math.radians(cfg.limits.delta_rate_max_deg_s))
+print(f"predicted cycle: delta_cmd amplitude {d.amplitude_rad:.3f} rad, omega {d.omega_rad_s:.4f} rad/s, "
+      f"e_y amplitude {1e3 * d.amplitude_e_y_m:.3f} mm, N = {abs(d.N):.4f}")"""),
+    ("md", "The whole analysis in K_head (11 values; the CLI uses 41), with its figure:"),
+    ("code", """from analysis.config.methods import BifurcationSettings
+from analysis.nonlinear.bifurcation import bifurcation_study
+
+res = bifurcation_study(cfg, "K_head", 0.3, 1.5, settings=BifurcationSettings(points=11, map_grid=15))
+print(res.to_text())
+fig = res.plot()
+plt.show()"""),
+]
+
 NOTEBOOKS = {"gain_margins.ipynb": GAIN_MARGINS, "derivation.ipynb": DERIVATION,
-             "region_of_attraction.ipynb": ROA}
+             "region_of_attraction.ipynb": ROA, "bifurcation.ipynb": BIFURCATION}
 
 
 def build(cells: list) -> nbformat.NotebookNode:

@@ -86,9 +86,9 @@ def test_a_failing_design_is_a_verdict_not_bad_input(tmp_path, capsys, toml, fai
 
 
 def test_check_json_has_no_nan_strings():
-    from analysis.studies.check import _jsonable
+    from analysis.outputs import jsonable
 
-    assert _jsonable({"a": float("nan"), "b": [float("inf"), 1.0]}) == {"a": None, "b": [None, 1.0]}
+    assert jsonable({"a": float("nan"), "b": [float("inf"), 1.0]}) == {"a": None, "b": [None, 1.0]}
 
 
 @pytest.mark.slow

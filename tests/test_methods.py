@@ -12,13 +12,14 @@ from hypothesis import strategies as st
 
 from analysis.cli import main
 from analysis.config.methods import (CrossCheckSettings, ParetoSettings, PathDimensions, ProofSettings, ROASettings,
-                                     TuneSettings, RobustnessSettings, method_settings_reference)
+                                     TuneSettings, RobustnessSettings, BifurcationSettings, method_settings_reference)
 from analysis.config.params import _range_text
 from analysis.errors import ConfigError
 from test_params import assert_one_line
 
 CLASSES = {"roa": ROASettings, "crosscheck": CrossCheckSettings, "paths": PathDimensions, "tune": TuneSettings,
-           "proof": ProofSettings, "pareto": ParetoSettings, "robustness": RobustnessSettings}
+           "proof": ProofSettings, "pareto": ParetoSettings, "robustness": RobustnessSettings,
+           "bifurcation": BifurcationSettings}
 #: Numeric fields (range-checked); TuneSettings.rmse_stat and ProofSettings.lyapunov are choices.
 FIELDS = [(prefix, cls, f) for prefix, cls in CLASSES.items() for f in dataclasses.fields(cls)
           if "choices" not in f.metadata]

@@ -17,14 +17,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 NB_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NB_DIR.glob("*.ipynb"))
-EXPECTED = {"gain_margins.ipynb", "derivation.ipynb", "region_of_attraction.ipynb"}
+EXPECTED = {"gain_margins.ipynb", "derivation.ipynb", "region_of_attraction.ipynb", "bifurcation.ipynb"}
 #: Per-cell execution limit, s (each notebook takes 4-13 s here; the machine is shared). Override with
 #: BSRVH_NB_TIMEOUT. Under heavy load we saw nbclient wait out the whole limit once for a late IOPub
 #: idle message (the cell had finished), so the limit is kept well below minutes.
 TIMEOUT_S = int(os.environ.get("BSRVH_NB_TIMEOUT", "90"))
 #: Figures (image/png outputs) each notebook must show when executed: a library that switched the backend to
 #: Agg (as plot() once did) leaves these cells without images.
-MIN_FIGURES = {"gain_margins.ipynb": 1, "derivation.ipynb": 0, "region_of_attraction.ipynb": 2}
+MIN_FIGURES = {"gain_margins.ipynb": 1, "derivation.ipynb": 0, "region_of_attraction.ipynb": 2, "bifurcation.ipynb": 1}
 
 
 def test_expected_notebooks_exist():

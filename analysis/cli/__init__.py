@@ -25,7 +25,7 @@ from analysis.errors import ConfigError
 __all__ = ["main"]
 
 #: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
-SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness"}
+SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation"}
 
 
 def _compile_notice(command: str) -> None:
@@ -45,7 +45,7 @@ def _compile_notice(command: str) -> None:
 
 #: Registered subcommands (module names in analysis/commands).
 COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "robustness",
-            "config"]
+            "bifurcation", "config"]
 
 
 class _Parser(argparse.ArgumentParser):

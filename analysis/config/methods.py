@@ -34,8 +34,8 @@ from typing import Any
 from analysis.config.params import _check_number, _p, _range_text
 from analysis.errors import ConfigError
 
-__all__ = ["CrossCheckSettings", "ParetoSettings", "PathDimensions", "ProofSettings", "ROASettings",
-           "RobustnessSettings", "TuneSettings", "method_settings_reference"]
+__all__ = ["BifurcationSettings", "CrossCheckSettings", "ParetoSettings", "PathDimensions", "ProofSettings",
+           "ROASettings", "RobustnessSettings", "TuneSettings", "method_settings_reference"]
 
 
 def _s(default: Any, *args: Any, **kwargs: Any) -> Any:
@@ -281,6 +281,30 @@ class RobustnessSettings:
         _validate(self, "robustness")
 
 
+@dataclass(frozen=True)
+class BifurcationSettings:
+    """Settings of the bifurcation analysis (:mod:`analysis.nonlinear.bifurcation`, ``bsrvh bifurcation``).
+
+    The equilibrium branch and the orbit continuation use ``points`` values of the parameter over its range; each
+    periodic orbit is found by single shooting with CVODES at tolerance ``shoot_tol``. The basin map behind the
+    orbit figure simulates ``map_grid`` x ``map_grid`` starts in the (e_y, e_theta) plane (the runs of
+    ``bsrvh roa``).
+
+    Raises
+    ------
+    ConfigError
+        A field outside its range.
+    """
+
+    points: int = _s(41, "values", "parameter values of the branch and of the orbit continuation", 3, 400, kind=int)
+    shoot_tol: float = _s(1e-10, "-", "CVODES tolerance of the shooting (Newton stops at 100 times it)", 1e-14, 1e-4)
+    map_grid: int = _s(41, "points", "starts per side of the basin map in (e_y, e_theta)", 3, 201, kind=int)
+    basin_horizon_s: float = _s(600.0, "s", "simulated time of each continuous-time basin run", 50.0, 1e4)
+
+    def __post_init__(self) -> None:
+        _validate(self, "bifurcation")
+
+
 def _turn_room(name: str, turn_deg: float, radius_m: float, clothoids: float, clothoid_m: float) -> None:
     """Raise unless the arc of a turn, ``radians(turn_deg) radius_m - clothoids clothoid_m``, is positive."""
     room = math.radians(turn_deg) * radius_m
@@ -335,7 +359,8 @@ def method_settings_reference() -> list[dict[str, Any]]:
     rows = []
     for prefix, cls in (("roa", ROASettings), ("crosscheck", CrossCheckSettings), ("paths", PathDimensions),
                         ("tune", TuneSettings), ("proof", ProofSettings), ("pareto", ParetoSettings),
-                        ("robustness", RobustnessSettings)):
+                        ("robustness", RobustnessSettings),
+                        ("bifurcation", BifurcationSettings)):
         for f in fields(cls):
             allowed = (_choices_text(f.metadata["choices"]) if "choices" in f.metadata else _range_text(f.metadata))
             rows.append(dict(key=f"{prefix}.{f.name}", cls=cls.__name__, field=f.name, default=f.default,

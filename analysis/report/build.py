@@ -7,7 +7,8 @@ summary (:mod:`analysis.report.summary`: verdicts, key figures, the setup agains
 configuration; derivation summary (:mod:`derivations.summary`, LaTeX); Table 2 and Table 3 beside the
 paper (:mod:`analysis.studies.reproduce`); equilibria; linearisation and Hurwitz (Eq. 23 against the full
 chain); margins; ultimate bounds and saturation (:mod:`analysis.bounds.trajectory`); region of attraction
-(:mod:`analysis.roa.estimate`); CasADi validation (:mod:`analysis.roa.casadi_check`); findings
+(:mod:`analysis.roa.estimate`); the robust variant and robustness; the nonlinear dynamics
+(:mod:`analysis.report.bifurcation`); CasADi validation (:mod:`analysis.roa.casadi_check`); findings
 (:mod:`analysis.report.findings`). The section builders are in :mod:`analysis.report.sections`, the
 shared types in :mod:`analysis.report.context`.
 

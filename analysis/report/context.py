@@ -29,6 +29,7 @@ import numpy as np
 
 from analysis.config.methods import ROASettings
 from analysis.config.params import Config, load_config
+from analysis.outputs import jsonable
 
 __all__ = ["CARRIED_OVER_LABEL", "CARRIED_OVER_N3", "CURVED", "Context", "GAIN_SCAN", "REFERENCE_RULES", "ROA_SETTINGS", "Report",
            "Section", "carried_over_n3", "eig_text", "estimate_roa", "fmt", "interval_text", "jsonable",
@@ -132,25 +133,6 @@ class Report:
     def to_dict(self) -> dict:
         """Plain-JSON form: ``meta`` and the sections' dicts."""
         return dict(meta=jsonable(self.meta), sections=[s.to_dict() for s in self.sections])
-
-
-def jsonable(x: Any) -> Any:
-    """Plain JSON types; NaN/inf become ``None``, complex numbers ``[re, im]``, arrays lists."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, (complex, np.complexfloating)):
-        return [jsonable(x.real), jsonable(x.imag)]
-    return x
 
 
 def fmt(x: Any, digits: int = 4) -> str:

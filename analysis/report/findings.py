@@ -265,6 +265,28 @@ def _robust(ctx: Context) -> list:
     return out
 
 
+def _bifurcation(ctx: Context) -> Finding | None:
+    """(Ours) what bounds the basin at the paper's gains: the saturation-born unstable orbit."""
+    d = (ctx.results.get("bifurcation") or {}).get("bsrvh")
+    if d is None or d.get("nominal_orbit") is None:
+        return None
+    o, b = d["nominal_orbit"], d["boundary"]
+    hopf = [h for h in d["hopf_points"] if h.get("l1") is not None]
+    fold = b.get("cycle_fold")
+    ok = bool(b.get("bounds_basin")) and not o["stable"]
+    return Finding("(Ours) the millimetre basin at the paper's gains is bounded by an unstable periodic orbit that "
+                   "the steering-angle limit creates, next to a Hopf point.", "holds" if ok else "does not hold",
+                   f"orbit e_y amplitude {1e3 * o['amplitudes']['e_y']:.3g} mm, period {o['period_s']:.3g} s, "
+                   f"largest multiplier {max(abs(complex(*m)) for m in o['multipliers']):.3g}; displaced along its "
+                   "unstable direction it "
+                   + ("converges on one side and jackknifes on the other" if ok else "does not separate")
+                   + (f"; Hopf point K_head = {hopf[0]['value']:.4g} (l1 = {hopf[0]['l1']:+.3g}, "
+                      f"{hopf[0]['criticality']})" if hopf else "")
+                   + (f", and the orbits fold at K_head = {fold['param_value']:.4g}" if fold else "")
+                   + f"; simulated basin along e_y {1e3 * b['simulated_basin_e_y_m']:.3g} mm.",
+                   dict(orbit=o, boundary=b), "nonlinear-dynamics section")
+
+
 def findings_section(ctx: Context) -> Section:
     """Build the findings from ``ctx.results`` (the evidence named in each row)."""
     sec = Section("findings", "Findings: where the paper's claims hold and where they do not")
@@ -276,6 +298,7 @@ def findings_section(ctx: Context) -> Section:
     items += _offset(ctx)
     items += [f for f in (_roa(ctx), _casadi(ctx)) if f is not None]
     items += _robust(ctx)
+    items += [f for f in (_bifurcation(ctx),) if f is not None]
     sec.text("Each verdict is computed from the result objects of the sections above; the evidence column quotes "
              "them. docs/findings.md discusses them.")
     sec.table(["claim", "verdict", "evidence", "from"], [[f["claim"], f["verdict"], f["evidence"], f["source"]]

@@ -33,8 +33,8 @@ def mathml(latex: str) -> str:
 
     Examples
     --------
-    >>> mathml(r"\\dot{\\theta}_{2} = \\frac{v_{1}}{L_{2}}").startswith('<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">')
-    True
+    >>> mathml(r"\\dot{\\theta}_{2} = \\frac{v_{1}}{L_{2}}")[:60]
+    '<math xmlns="http://www.w3.org/1998/Math/MathML" display="bl'
     """
     from latex2mathml.converter import convert
 

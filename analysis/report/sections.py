@@ -643,7 +643,6 @@ def _casadi(ctx: Context) -> Section:
     return sec
 
 
-#: Sections in display order.
 def _robust(ctx: Context) -> Section:
     from analysis.report.robust import robust_section
 
@@ -656,11 +655,19 @@ def _robustness(ctx: Context) -> Section:
     return robustness_section(ctx)
 
 
+def _bifurcation(ctx: Context) -> Section:
+    from analysis.report.bifurcation import bifurcation_section
+
+    return bifurcation_section(ctx)
+
+
+#: Sections in display order.
 DISPLAY = ["configuration", "derivation", "tables", "equilibria", "linearization", "margins", "bounds", "roa", "robust",
-           "robustness", "casadi"]
+           "robustness", "bifurcation", "casadi"]
 #: Builders in execution order: everything the N = 3 worker does not feed comes first, so that the
 #: worker's result is waited for as late as possible.
 STEPS = [("configuration", config_section), ("derivation", _derivation), ("tables", _tables),
          ("linearization", _linearization), ("margins", _margins), ("bounds", _bounds), ("roa", _roa),
-         ("robust", _robust), ("robustness", _robustness), ("equilibria", _equilibria), ("casadi", _casadi)]
+         ("robust", _robust), ("robustness", _robustness), ("bifurcation", _bifurcation), ("equilibria", _equilibria),
+         ("casadi", _casadi)]
 

@@ -48,7 +48,7 @@ from analysis.config.paths import C_RADIUS_M, Segment, from_profile
 from analysis.sim.simulate import simulate_batch
 
 __all__ = ["CONVERGED_TOL", "DEFAULT_SETTINGS", "LyapunovEstimate", "ROAResult", "ROASettings", "classify",
-           "estimate_roa", "lyapunov_estimate", "vdot_violations"]
+           "estimate_roa", "lyapunov_estimate", "simulated_classes", "vdot_violations"]
 
 #: The default settings (sampling sizes, seed, simulated path, convergence tolerance): ``ROASettings()``.
 DEFAULT_SETTINGS = ROASettings()
@@ -294,6 +294,15 @@ class _Runner:
         if bar is not None:
             bar.close()
         return out
+
+
+def simulated_classes(cfg: Config, X: np.ndarray, kappa: float = 0.0, settings: ROASettings | None = None,
+                      progress: bool = False) -> np.ndarray:
+    """CONVERGED (1) / JACKKNIFED (2) / TIMEOUT (3) of simulator runs from the error states ``X`` (B, n) about the
+    equilibrium at ``kappa`` (1/m): the runs, path and convergence test of ``bsrvh roa`` (:class:`ROASettings`)."""
+    model = ClosedLoop(cfg)
+    x_eq = np.array(model.equilibrium(kappa).x, dtype=float)
+    return _Runner(cfg, model, kappa, x_eq, progress, _settings(settings))(np.asarray(X, dtype=float))
 
 
 def classify(status: np.ndarray, final: np.ndarray, x_end: np.ndarray, tol: tuple | None = None) -> np.ndarray:

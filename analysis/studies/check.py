@@ -26,7 +26,6 @@ True
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +33,7 @@ import numpy as np
 from analysis.config.params import Config
 from analysis.errors import ConfigError
 from analysis.model.controllers import law_of
+from analysis.outputs import jsonable
 
 __all__ = ["Check", "CheckReport", "run_checks"]
 
@@ -49,25 +49,8 @@ class Check:
     evidence: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return dict(name=self.name, passed=bool(self.passed), value=_jsonable(self.value),
-                    limit=_jsonable(self.limit), evidence=_jsonable(self.evidence))
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None  # JSON has no NaN/inf: null, as in every other JSON output
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    return x
+        return dict(name=self.name, passed=bool(self.passed), value=jsonable(self.value),
+                    limit=jsonable(self.limit), evidence=jsonable(self.evidence))
 
 
 @dataclass(frozen=True)

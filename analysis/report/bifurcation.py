@@ -1,0 +1,71 @@
+"""Report section: why the basin is millimetres (Hopf points, the periodic orbit that bounds the basin, the
+describing function), for the paper's gains and the shipped robust ``bsrvh-ff`` point, N = 2.
+
+Built from :class:`analysis.nonlinear.bifurcation.BifurcationResult` objects in ``K_head`` (:data:`RANGES`), with
+:data:`REPORT_SETTINGS` (21 values instead of the CLI's 41); ``bsrvh bifurcation`` covers every parameter and
+docs/bifurcation.md tabulates them.
+"""
+
+from __future__ import annotations
+
+from analysis.config.methods import BifurcationSettings
+from analysis.report.context import Context, Section, omitted
+
+__all__ = ["RANGES", "REPORT_SETTINGS", "bifurcation_section"]
+
+#: K_head range per gain set (1/s): around each nominal value, wide enough to reach the Hopf point.
+RANGES = {"bsrvh": (0.3, 1.5), "bsrvh-ff-robust": (0.02, 0.6)}
+#: Fewer parameter values than the CLI's default.
+REPORT_SETTINGS = BifurcationSettings(points=21, map_grid=31)
+
+
+def _mm(x) -> str:
+    return "-" if x is None else f"{1e3 * x:.3g} mm"
+
+
+def bifurcation_section(ctx: Context) -> Section:
+    """Table and figure per gain set (N = 2)."""
+    from analysis.nonlinear.bifurcation import bifurcation_study
+    from analysis.studies.robustness_study import gain_sets
+
+    title = "Nonlinear dynamics: Hopf points, the orbit that bounds the basin, the describing function"
+    if 2 not in ctx.cfgs:
+        return omitted("bifurcation", title, "The report analyses N = 2 only; run `bsrvh bifurcation --trailers N`.")
+    sec = Section("bifurcation", title)
+    sec.text("The equilibrium's slow pair is followed in K_head over the exact Jacobian; a Hopf point is a sign change "
+             "of its real part, classified by the first Lyapunov coefficient l1 (AD derivatives to third order; l1 < 0 "
+             "supercritical). Periodic orbits of the continuous-time model with the steering-angle limit are found "
+             "by shooting (CVODES) and continued in K_head; their Floquet multipliers give their stability. The "
+             "describing function of the angle and rate limits at the steering input predicts the cycle from the "
+             "linear loop. 'Bounds the basin': the orbit displaced along its unstable Floquet direction converges to "
+             "the equilibrium on one side and jackknifes on the other.")
+    rows, data = [], {}
+    for label, cfg in gain_sets(ctx.cfgs[2], "both").items():
+        ctx.progress(f"bifurcation: {label}")
+        lo, hi = RANGES[label]
+        res = bifurcation_study(cfg, "K_head", lo, hi, label=label, settings=REPORT_SETTINGS)
+        d = res.to_dict()
+        data[label] = d
+        hopf = "; ".join(f"{h.value:.4g} (w {h.omega_rad_s:.3g} rad/s, l1 {h.l1:+.3g}, {h.criticality})"
+                         for h in res.hopf_points if h.l1 is not None) or "none in range"
+        o, df, b = res.nominal_orbit, res.describing_function, res.boundary
+        fold = b.get("cycle_fold")
+        rows.append([label, f"{res.nominal:.4g}", hopf, "-" if fold is None else f"{fold['param_value']:.5g}",
+                     "-" if o is None else f"{_mm(o.amplitude(0))}, T {o.period_s:.3g} s, max |mu| "
+                                           f"{max(abs(o.multipliers)):.3g}",
+                     "-" if df is None else f"{_mm(df.amplitude_e_y_m)}, w {df.omega_rad_s:.3g} rad/s",
+                     f"{_mm(b.get('simulated_basin_e_y_m'))} / {_mm(b.get('ct_basin_e_y_m'))}",
+                     "yes" if b.get("bounds_basin") else "no"])
+        sec.figure(ctx.fig(res.plot(), f"bifurcation_K_head_{label}.png"),
+                   f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of cycles "
+                   "marked), the critical pair, the orbit at the nominal gains over the simulated basin in (e_y, "
+                   "e_theta), and the describing function against the loop's Nyquist curve.")
+    sec.blocks.insert(1, dict(kind="table", headers=[
+        "gains", "K_head", "Hopf point in K_head", "fold of cycles", "orbit at nominal: e_y amplitude, period, "
+        "multiplier", "describing function", "basin along e_y: simulator / CT model", "orbit bounds the basin"],
+        rows=rows, caption="N = 2, straight line. The e_y amplitude of the orbit is smaller than the basin's extent "
+        "along the e_y axis: the orbit carries hitch angles (psi_1 up to 0.11 rad at the paper's gains), while the "
+        "axis starts with the chain straight; the axis meets the orbit's stable manifold further out."))
+    sec.data = data
+    ctx.results["bifurcation"] = data
+    return sec

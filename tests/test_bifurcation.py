@@ -1,0 +1,157 @@
+"""#18: Hopf points, the first Lyapunov coefficient, periodic orbits and the describing function.
+
+Textbook oracles (the Hopf normal form, the van der Pol oscillator, the triangle wave of a saturated rate
+limiter) check the algorithms; regressions check the closed loop's figures at the paper's gains (N = 2, straight).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from analysis.cli import main
+from analysis.config.params import load_config
+from analysis.linear.linearize import linearize
+from analysis.model.closed_loop import ClosedLoop
+from analysis.nonlinear.describing import angle_df, predict_limit_cycle, steering_df
+from analysis.nonlinear.hopf import first_lyapunov, hopf_points
+from analysis.nonlinear.orbits import shoot
+
+
+def _normal_form(omega: float, c1: complex):
+    """``z' = i w z + c1 z |z|^2`` in ``(x, y) = (Re z, Im z)``."""
+    x = ca.SX.sym("x", 2)
+    z2 = x[0] ** 2 + x[1] ** 2
+    a, b = c1.real, c1.imag
+    f = ca.vertcat(-omega * x[1] + z2 * (a * x[0] - b * x[1]), omega * x[0] + z2 * (b * x[0] + a * x[1]))
+    return f, x
+
+
+@pytest.mark.parametrize("omega, c1", [(1.0, 0.5 + 0j), (2.0, -0.3 + 0.7j), (0.7, 1.1 - 2.0j)])
+def test_l1_of_the_normal_form(omega, c1):
+    """With <q, q> = 1 the coordinate is w = z / sqrt(2), so c1 doubles: l1 = 2 Re(c1) / omega."""
+    f, x = _normal_form(omega, c1)
+    lc = first_lyapunov(f, x, [0.0, 0.0])
+    assert lc.omega_rad_s == pytest.approx(omega, rel=1e-12)
+    assert lc.l1 == pytest.approx(2 * c1.real / omega, rel=1e-10)
+    assert lc.criticality == ("subcritical" if c1.real > 0 else "supercritical")
+
+
+def test_l1_of_van_der_pol_and_its_orbit():
+    """x'' - (mu - s x^2) x' + x = 0 (van der Pol with the cubic term kept at mu = 0): averaging gives
+    r' = mu r / 2 - s r^3 / 8, so l1 = -s / 4 (with <q, q> = 1); for s = 1, mu = 0.1 the stable cycle has amplitude
+    2 sqrt(mu), period 2 pi + O(mu^2) and multiplier exp(-mu 2 pi); for s = -1, mu = -0.1 it is unstable."""
+    x = ca.SX.sym("x", 2)
+    mu, sg = ca.SX.sym("mu"), ca.SX.sym("s")
+    f = ca.vertcat(x[1], -x[0] + (mu - sg * x[0] ** 2) * x[1])
+    at = lambda m, s_: ca.substitute(ca.substitute(f, mu, m), sg, s_)  # noqa: E731
+    for s_ in (1.0, -1.0):
+        lc = first_lyapunov(at(0.0, s_), x, [0.0, 0.0])
+        assert lc.l1 == pytest.approx(-s_ / 4, rel=1e-10)
+    orb = shoot(ca.Function("f", [x], [at(0.1, 1.0)]), [0.6, 0.0], 2 * math.pi, x_eq=[0.0, 0.0])
+    assert orb.amplitude(0) == pytest.approx(2 * math.sqrt(0.1), rel=1e-2)
+    assert orb.period_s == pytest.approx(2 * math.pi, rel=2e-3)
+    assert orb.stable and abs(orb.nontrivial_multipliers[0]) == pytest.approx(math.exp(-0.1 * 2 * math.pi), rel=2e-2)
+    # the check can fail: the subcritical case has an unstable cycle of the same size
+    orb_u = shoot(ca.Function("f", [x], [at(-0.1, -1.0)]), [0.6, 0.0], 2 * math.pi, x_eq=[0.0, 0.0])
+    assert not orb_u.stable and orb_u.amplitude(0) == pytest.approx(2 * math.sqrt(0.1), rel=1e-2)
+
+
+def test_angle_limit_df_is_python_controls():
+    import control
+
+    for A in (0.7, 1.0, 2.5, 10.0):
+        ref = float(np.real(control.describing_function(control.saturation_nonlinearity(0.61), A)))
+        assert angle_df(A, 0.61) == pytest.approx(ref, rel=1e-12)
+        assert steering_df(A, 1.0, 0.61, 1e9) == pytest.approx(ref, rel=1e-12)  # no rate limiting
+
+
+def test_rate_limiter_df_tends_to_the_triangle_wave():
+    """A fully rate-limited sine (A w / R = 50) becomes a triangle of amplitude R pi / (2 w): |N| -> 4 R / (pi A w),
+    lagging by nearly 90 deg."""
+    A, w, R = 1.0, 50.0, 1.0
+    N = steering_df(A, w, delta_max=1e6, rate_max=R)
+    assert abs(N) == pytest.approx(4 * R / (math.pi * A * w), rel=2e-2)
+    assert -math.pi / 2 - 0.05 < np.angle(N) < -math.pi / 2 + 0.1
+
+
+@pytest.fixture(scope="module")
+def paper():
+    cfg = load_config()
+    return cfg, ClosedLoop(cfg), linearize(cfg)
+
+
+def test_hopf_point_in_k_head(paper):
+    """Regression (paper gains, N = 2, straight): a transversal supercritical Hopf point at K_head = 1.0876."""
+    cfg, _m, _lin = paper
+    (h,) = hopf_points(cfg, "K_head", np.linspace(0.3, 1.5, 25))
+    assert h.value == pytest.approx(1.08764, abs=2e-4)
+    assert h.omega_rad_s == pytest.approx(1.0873, abs=1e-3) and h.crossing_speed > 0.1
+    assert h.l1 < 0 and h.criticality == "supercritical"
+    lin = linearize(cfg, gains={"K_head": h.value})
+    assert abs(np.max(lin.eigenvalues_ct.real)) < 1e-9  # a root of Re(lambda)
+
+
+def test_l1_predicts_the_orbit_born_at_the_hopf_point(paper):
+    """l1 against the nonlinear dynamics: just past the Hopf point the normal form's cycle, |w|^2 = -mu / (l1 w),
+    has the e_y amplitude of the cycle that shooting finds in the full saturated model (to O(sqrt(mu)))."""
+    from analysis.nonlinear.bifurcation import _field, _hopf_guess
+    from analysis.nonlinear.hopf import configured, critical_pair
+
+    cfg, _m, _lin = paper
+    (h,) = hopf_points(cfg, "K_head", np.linspace(0.9, 1.2, 7))
+    value = h.value + 1e-4
+    x0, T = _hopf_guess(h, cfg, "K_head", value)
+    c, _k = configured(cfg, "K_head", value)
+    orb = shoot(_field(ClosedLoop(c), 0.0), x0, T, x_eq=np.zeros(4))
+    assert orb.stable  # supercritical: the born cycle is stable
+    lam = critical_pair(ClosedLoop(c), 0.0)[0]
+    predicted = 2 * math.sqrt(-lam.real / (h.l1 * lam.imag)) * abs(h.q[0])
+    assert orb.amplitude(0) == pytest.approx(predicted, rel=3e-2)
+    wrong = 2 * math.sqrt(-lam.real / (2 * h.l1 * lam.imag)) * abs(h.q[0])  # the check can fail: l1 off by 2
+    assert orb.amplitude(0) != pytest.approx(wrong, rel=3e-2)
+
+
+@pytest.mark.slow
+def test_the_orbit_that_bounds_the_basin(paper):
+    """Regression: the unstable cycle of the CT model with the steering-angle limit at the paper's gains, its
+    describing-function prediction, and the two-sided test that puts it on the basin boundary."""
+    from analysis.nonlinear.bifurcation import _boundary_test, _df_guess, _field
+
+    cfg, model, lin = paper
+    d = predict_limit_cycle(lin, math.radians(cfg.limits.delta_max_deg), math.radians(cfg.limits.delta_rate_max_deg_s))
+    assert d.amplitude_e_y_m == pytest.approx(0.8366e-3, rel=1e-2) and d.omega_rad_s == pytest.approx(1.0503, 1e-3)
+    assert not d.rate_limited and d.residual < 1e-8
+    x0, T = _df_guess(lin, d, np.zeros(4))
+    orb = shoot(_field(model, 0.0), 1.2 * x0, T, x_eq=np.zeros(4))
+    assert orb.period_s == pytest.approx(5.990, abs=0.01) and orb.amplitude(0) == pytest.approx(0.9589e-3, rel=1e-2)
+    assert not orb.stable and max(abs(orb.multipliers)) == pytest.approx(7.01, rel=2e-2)
+    b = _boundary_test(cfg, orb)
+    assert b["bounds_basin"] and sorted(b["sides"].values()) == ["converges", "escapes"]
+
+
+def test_cli_bad_parameter_is_one_line(capsys):
+    assert main(["bifurcation", "--param", "K_nope", "--range", "0", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "K_nope" in err[0] and "K_head" in err[0]
+    assert main(["bifurcation", "--param", "K_head", "--range", "1", "0.5"]) == 2
+    assert "--range" in capsys.readouterr().err
+    assert main(["bifurcation", "--param", "v0", "--range", "-1", "1"]) == 2
+    assert "one sign" in capsys.readouterr().err
+    assert main(["bifurcation", "--param", "K_head", "--range", "0.3", "1.5", "--points", "1"]) == 2
+    assert "bifurcation.points" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_json_has_the_documented_keys(capsys, tmp_path):
+    assert main(["bifurcation", "--param", "K_ct", "--range", "0.8", "1.3", "--points", "6", "--json",
+                 "--no-progress"]) == 0
+    (res,) = json.loads(capsys.readouterr().out)
+    assert {"param", "value", "omega_rad_s", "l1", "criticality"} <= set(res["hopf_points"][0])
+    assert {"param_value", "amplitude_e_y_m", "period_s", "multipliers", "stable"} <= set(res["orbits"][0])
+    assert {"amplitude_e_y_m", "omega_rad_s"} <= set(res["describing_function"])
+    assert res["hopf_points"][0]["value"] == pytest.approx(1.1165, abs=1e-3)
