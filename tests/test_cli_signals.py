@@ -56,6 +56,8 @@ def test_ctrl_c_gives_one_line_and_130(after_s):
     _, err = p.communicate(timeout=120)
     text = err.decode()
     assert p.returncode == 130, text[-500:]
-    lines = [ln for ln in text.splitlines() if ln.strip() and "\r" not in ln and not ln.startswith("roa ")]
-    assert "Traceback" not in text and "WARNING" not in text and lines[-1].strip().endswith("bsrvh: interrupted")
+    # as a terminal shows it: a carriage return (the progress bar redrawing or clearing itself) restarts the line
+    lines = [ln.split("\r")[-1] for ln in text.splitlines()]
+    lines = [ln for ln in lines if ln.strip()]
+    assert "Traceback" not in text and "WARNING" not in text and lines[-1].strip() == "bsrvh: interrupted"
     assert time.monotonic() - t0 < 15.0  # a compiled batch chunk or one IPOPT solve, not the rest of the run

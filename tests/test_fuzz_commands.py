@@ -1,5 +1,5 @@
 """Fuzz of the long-running commands' input checks: report, tune (both objectives), validate, check, reproduce,
-robustness and bifurcation.
+robustness, bifurcation and benchmark.
 
 These commands take minutes once their input is accepted, so the computation itself is replaced by a stub that
 raises :class:`Reached`: an example passes if ``main`` returns 0, 1 or 2 (2 with exactly one ``bsrvh: error:``
@@ -33,7 +33,8 @@ STUBS = ["analysis.report.build.build_report", "analysis.studies.tune.tune_on_cl
          "analysis.studies.pareto.pareto_front", "analysis.roa.casadi_check.validate",
          "analysis.studies.check.run_checks", "analysis.studies.reproduce.reproduce_table2",
          "analysis.studies.robustness_study.robustness_study", "analysis.studies.sweep.dask_client",
-         "analysis.nonlinear.bifurcation.bifurcation_study"]
+         "analysis.nonlinear.bifurcation.bifurcation_study", "analysis.studies.benchmark.benchmark",
+         "analysis.studies.benchmark.suite_paths"]
 
 OPTIONS = {
     "report": ["--config", "--out", "--serial", "--no-progress"],
@@ -44,12 +45,15 @@ OPTIONS = {
     "reproduce": ["--config", "--trailers", "--figures", "--table3-config", "--json"],
     "bifurcation": ["--param", "--range", "--points", "--controller", "--trailers", "--config", "--figures", "--json",
                     "--no-map"],
+    "benchmark": ["--suite", "--controllers", "--trailers", "--config", "--factor", "--seed", "--json", "--figures",
+                  "--export", "--no-progress"],
     "robustness": ["--factor", "--controller", "--runs", "--seed", "--figures", "--workers", "--trailers",
                    "--config", "--json", "--no-curves"],
 }
 FLAGS = {"--serial", "--no-progress", "--force", "--json", "--no-curves", "--no-map"}
 VALUES = st.one_of(GARBAGE, st.sampled_from(["pareto", "rmse", "bsrvh", "both", "robust", "delay", "noise", "K_head",
-                                             "kappa", "v0", "K_psi1",
+                                             "kappa", "v0", "K_psi1", "random3",
+                                             "builtin", "lqr,bsrvh", "nmpc", "random0",
                                              "out.toml", "gains.toml", "report_dir", "figs", "2", "3", "1"]))
 
 
@@ -88,7 +92,8 @@ def test_fuzzed_long_commands(stubbed, capsys, cmd_opts):
 def test_the_stub_is_reached_on_valid_input(stubbed):
     """The check can fail the other way too: a valid command must get as far as its computation."""
     for argv in (["report", "--out", "r", "--no-progress"], ["tune", "--budget", "4"], ["validate"], ["check"],
-                 ["robustness", "--factor", "delay"], ["bifurcation", "--param", "K_head", "--range", "0.3", "1.5"]):
+                 ["robustness", "--factor", "delay"], ["bifurcation", "--param", "K_head", "--range", "0.3", "1.5"],
+                 ["benchmark", "--suite", "builtin"]):
         with pytest.raises(Reached):
             main(argv)
     assert os.path.isdir("r")

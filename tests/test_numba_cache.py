@@ -31,11 +31,11 @@ def _entries(cache: Path) -> list[str]:
 
 
 @pytest.mark.slow
-def test_second_process_compiles_nothing():
-    env = dict(os.environ)
-    cache = Path(subprocess.run([sys.executable, "-c", "import analysis, os; print(os.environ['NUMBA_CACHE_DIR'])"],
-                                capture_output=True, text=True, cwd=ROOT, env=env, check=True).stdout.strip())
-    for _ in range(2):  # the first run may fill a cold cache
+def test_second_process_compiles_nothing(tmp_path):
+    # a private cache: the suite's other workers compile their own kernels into the shared one meanwhile
+    cache = tmp_path / "numba"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    for _ in range(2):  # the first run fills the cold cache
         subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, env=env, check=True, timeout=600)
     before = _entries(cache)
     subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, env=env, check=True, timeout=600)

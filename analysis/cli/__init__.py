@@ -25,7 +25,7 @@ from analysis.errors import ConfigError
 __all__ = ["main"]
 
 #: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
-SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation"}
+SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation", "benchmark"}
 
 
 def _compile_notice(command: str) -> None:
@@ -45,7 +45,7 @@ def _compile_notice(command: str) -> None:
 
 #: Registered subcommands (module names in analysis/commands).
 COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "robustness",
-            "bifurcation", "config"]
+            "bifurcation", "benchmark", "config"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -122,8 +122,21 @@ def _run(argv: Sequence[str] | None) -> int:
         from analysis import interrupt
 
         interrupt.stop()
+        _close_progress_bars()  # the message starts its own line, not the end of a half-drawn bar
         print("bsrvh: interrupted", file=sys.stderr)
         return 130
+
+
+def _close_progress_bars() -> None:
+    """Close every open tqdm bar (an interrupt skips their ``close``): each clears or ends its line."""
+    tqdm_mod = sys.modules.get("tqdm")
+    if tqdm_mod is None:
+        return
+    for bar in list(getattr(tqdm_mod.tqdm, "_instances", ())):
+        try:
+            bar.close()
+        except Exception:  # noqa: BLE001 - a bar that cannot close must not hide the interrupt
+            pass
 
 
 def entry() -> None:

@@ -148,6 +148,23 @@ class CURVGains:
 
 
 @dataclass(frozen=True)
+class LQRWeights:
+    """The LQR baseline (analysis/model/controllers/lqr.py): Bryson weights, the largest acceptable excursion of
+    each error state and of the steering, and the curvature grid of its gain schedule."""
+
+    e_y_max_m: float = _p("m", "Bryson scale of the lateral error e_y: Q = 1 / e_y_max^2", 0.0, 100.0, lo_open=True)
+    e_theta_max_deg: float = _p("deg", "Bryson scale of the heading error e_theta", 0.0, 180.0, lo_open=True)
+    psi_max_deg: float = _p("deg", "Bryson scale of every hitch angle's deviation from its steady value", 0.0, 90.0,
+                            lo_open=True)
+    delta_scale: float = _p("-", "Bryson scale of the steering deviation as a fraction of delta_max", 0.0, 10.0,
+                            lo_open=True)
+    kappa_max_inv_m: float = _p("1/m", "the gain schedule covers curvatures in [-kappa_max, kappa_max]", 0.0, 10.0,
+                                lo_open=True)
+    kappa_points: int = _p("-", "curvature values of the gain schedule (odd: kappa = 0 is one of them)", 3.0,
+                           401.0, kind=int)
+
+
+@dataclass(frozen=True)
 class RunSettings:
     """Simulation settings (Table 1, Section 3.3) and our documented reference-point rule."""
 
@@ -253,7 +270,7 @@ class Slip:
 
 
 _SECTIONS: dict[str, type] = {"vehicle": Vehicle, "limits": Limits, "bsrvh": BSRVHGains, "lookahead": LookAhead,
-                              "dse": DSEGains, "curv": CURVGains, "run": RunSettings,
+                              "dse": DSEGains, "curv": CURVGains, "lqr": LQRWeights, "run": RunSettings,
                               "actuator": Actuator, "sensing": Sensing, "speed": Speed, "slip": Slip}
 
 
@@ -267,6 +284,7 @@ class Config:
     lookahead: LookAhead
     dse: DSEGains
     curv: CURVGains
+    lqr: LQRWeights
     run: RunSettings
     actuator: Actuator
     sensing: Sensing

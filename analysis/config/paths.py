@@ -303,7 +303,7 @@ def path_from_waypoints(name: str, x: np.ndarray, y: np.ndarray, ds: float) -> R
 
 
 def load_csv_path(path: str | FsPath, ds: float) -> ReferencePath:
-    """Load a user path from a CSV of ``x,y`` waypoints (m); a header row ``x,y`` is optional.
+    """Load a user path from a CSV of ``x,y`` waypoints (m); a header row ``x,y`` (or ``x_m,y_m``) is optional.
 
     Raises
     ------
@@ -328,7 +328,7 @@ def load_csv_path(path: str | FsPath, ds: float) -> ReferencePath:
     for lineno, row in enumerate(rows, start=1):
         if not row or all(not c.strip() for c in row):
             continue
-        if lineno == 1 and row[0].strip().lower() == "x":
+        if lineno == 1 and row[0].strip().lower() in ("x", "x_m"):
             continue
         if len(row) < 2:
             raise ConfigError(f"--path {path}: line {lineno} has {len(row)} column(s); need x,y in m")

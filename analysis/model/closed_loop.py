@@ -62,6 +62,7 @@ class _Compiled:
     J: ca.Function  # (x, kappa, p) -> dF/dx
     J_free: ca.Function
     plant: ca.Function  # (x, u, kappa, p) -> (A_ol, B) of the saturation-free plant
+    open_loop: ca.Function  # (x, u, kappa, p) -> x' of the plant under the input u
     K: ca.Function  # (x, kappa, p) -> d delta_cmd_free / dx (1 x n)
     R: ca.Function  # (x, kappa, p) -> saturation ratios
     D: ca.Function  # (x, kappa, p) -> delta_cmd (rad)
@@ -101,6 +102,7 @@ def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False, of
         J=ca.Function("jac_sat", args, [ca.jacobian(f_sat, x)]),
         J_free=ca.Function("jac_free", args, [ca.jacobian(f_free, x)]),
         plant=ca.Function("plant", [x, u, kappa, p], [ca.jacobian(f_open, x), ca.jacobian(f_open, u)]),
+        open_loop=ca.Function("f_open", [x, u, kappa, p], [f_open]),
         K=ca.Function("feedback_row", [x, kappa, p], [ca.jacobian(d_free, x)]),
         R=ca.Function("sat_ratios", [x, kappa, p], [cas(sym.ratios)]), ratios_sx=cas(sym.ratios),
         D=ca.Function("delta_cmd", [x, kappa, p], [cas(sym.delta_cmd)]),
@@ -261,6 +263,48 @@ class ClosedLoop:
         """``(A_ol, B)`` of the saturation-free plant at state ``x`` and input ``u`` (steering or command, rad)."""
         A, B = self._c.plant(np.asarray(x, dtype=float), float(u), kappa, self.p)
         return np.array(A), np.array(B).reshape(-1, 1)
+
+    def open_loop(self, x, u: float, kappa: float) -> np.ndarray:
+        """``x'`` of the plant alone under the input ``u`` (steering, or steering command with a steering state)."""
+        return np.array(self._c.open_loop(np.asarray(x, dtype=float), float(u), kappa, self.p)).ravel()
+
+    def plant_steady_turn(self, kappa: float) -> tuple[np.ndarray, float]:
+        """The plant's steady turn with the last axle *on* the path of curvature ``kappa`` (1/m): ``e_y = e_theta =
+        0`` and the hitch angles and steering that hold it, ``(x*, delta*)``, by Newton on the open-loop field.
+
+        Independent of the law (the equilibrium an LQR or any path-exact law regulates to). With a steering state,
+        ``delta`` is also the state's value.
+
+        Raises
+        ------
+        ConfigError
+            If Newton does not converge (a turn beyond the chain's reach).
+        """
+        n, N = self.n_states, self.N
+        x = np.zeros(n)
+        u = 0.0
+        free = list(range(2, 2 + N))  # psi_N .. psi_1
+        for _ in range(60):
+            if self.steering_state:
+                x[-1] = u
+            r = self.open_loop(x, u, kappa)[1:]
+            if not np.all(np.isfinite(r)):
+                break
+            if np.max(np.abs(r)) < 1e-13:
+                return x, u
+            A, B = self.plant_jacobians(x, u, kappa)
+            cols = A[1:, free]
+            bu = B[1:, 0] + (A[1:, -1] if self.steering_state else 0.0)
+            J = np.column_stack([cols, bu])
+            if self.steering_state:
+                r, J = r[:-1], J[:-1]  # the actuator row is satisfied by delta = u
+            try:
+                step = np.linalg.solve(J, r)
+            except np.linalg.LinAlgError:
+                break
+            x[free] -= step[:N]
+            u -= step[N]
+        raise ConfigError(f"kappa = {kappa:g} 1/m: no steady turn of the chain with the last axle on the path")
 
     def feedback_row(self, x, kappa: float) -> np.ndarray:
         """``K = d delta_cmd / dx`` of the saturation-free law at curvature ``kappa`` (1/m), (1 x n), rad per unit."""

@@ -655,6 +655,12 @@ def _robustness(ctx: Context) -> Section:
     return robustness_section(ctx)
 
 
+def _benchmark(ctx: Context) -> Section:
+    from analysis.report.benchmark import benchmark_section
+
+    return benchmark_section(ctx)
+
+
 def _bifurcation(ctx: Context) -> Section:
     from analysis.report.bifurcation import bifurcation_section
 
@@ -663,11 +669,11 @@ def _bifurcation(ctx: Context) -> Section:
 
 #: Sections in display order.
 DISPLAY = ["configuration", "derivation", "tables", "equilibria", "linearization", "margins", "bounds", "roa", "robust",
-           "robustness", "bifurcation", "casadi"]
+           "robustness", "bifurcation", "benchmark", "casadi"]
 #: Builders in execution order: everything the N = 3 worker does not feed comes first, so that the
 #: worker's result is waited for as late as possible.
 STEPS = [("configuration", config_section), ("derivation", _derivation), ("tables", _tables),
          ("linearization", _linearization), ("margins", _margins), ("bounds", _bounds), ("roa", _roa),
-         ("robust", _robust), ("robustness", _robustness), ("bifurcation", _bifurcation), ("equilibria", _equilibria),
-         ("casadi", _casadi)]
+         ("robust", _robust), ("robustness", _robustness), ("bifurcation", _bifurcation), ("benchmark", _benchmark),
+         ("equilibria", _equilibria), ("casadi", _casadi)]
 

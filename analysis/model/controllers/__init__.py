@@ -28,6 +28,7 @@ from analysis.errors import ConfigError
 from analysis.model.controllers.bsrvh import bsrvh_law, pack_bsrvh, pack_bsrvh_ff
 from analysis.model.controllers.curv import curv_law, pack_curv
 from analysis.model.controllers.dse import dse_law, pack_dse
+from analysis.model.controllers.lqr import lqr_law, pack_lqr
 
 __all__ = ["CONTROLLERS", "ControllerSpec", "control", "controller_spec", "law_of"]
 
@@ -48,6 +49,8 @@ CONTROLLERS: dict[str, ControllerSpec] = {
                                "BS-RVH with curvature feed-forward in Eq. (16) (robust variant, docs/robust.md)"),
     "dse": ControllerSpec("dse", 1, pack_dse, "DSE, direct single-trailer extension of reverse pure pursuit"),
     "curv": ControllerSpec("curv", 2, pack_curv, "CURV, curvature-based two-stage control after Zhao et al."),
+    "lqr": ControllerSpec("lqr", 3, pack_lqr, "LQR on the linearised error model, gain-scheduled on the path "
+                          "curvature (baseline, #19)"),
 }
 
 
@@ -93,4 +96,6 @@ def control(code: int, cparams: np.ndarray, state: np.ndarray, pos: np.ndarray, 
     if code == 2:
         return curv_law(cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v0, L, reverse, tan_delta_max,
                         errs, stage)
+    if code == 3:
+        return lqr_law(cparams, state, pos, pk[j], xr, yr, thr, reverse, tan_delta_max, errs)
     return np.nan
