@@ -30,7 +30,7 @@ def cfg():
 
 
 def test_registry_codes_and_lookup():
-    assert {n: s.code for n, s in CONTROLLERS.items()} == {"bsrvh": 0, "bsrvh-ff": 0, "dse": 1, "curv": 2}
+    assert {n: s.code for n, s in CONTROLLERS.items()} == {"bsrvh": 0, "bsrvh-ff": 0, "dse": 1, "curv": 2, "lqr": 3}
     assert controller_spec("CURV").name == "curv"
     assert controller_spec("DSE").code == 1
     with pytest.raises(ConfigError):

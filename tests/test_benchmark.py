@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from analysis.cli import main
 from analysis.config.feasibility import check_path
@@ -58,7 +59,7 @@ def test_benchmark_builtin_circle():
 
 def test_cli_bad_inputs(capsys, tmp_path):
     for argv, needle in ((["benchmark", "--suite", "random0"], "--suite"),
-                         (["benchmark", "--controllers", "bsrvh,nmpc"], "nmpc"),
+                         (["benchmark", "--controllers", "bsrvh,mpc"], "mpc"),
                          (["benchmark", "--controllers", ","], "--controllers"),
                          (["benchmark", "--seed", "-1"], "--seed")):
         assert main([*argv, "--no-progress"]) == 2, argv
@@ -80,3 +81,18 @@ def test_cli_export_writes_the_paths_and_manifest(tmp_path, capsys):
 
     p = load_csv_path(out / "random-000-000.csv", 0.01)
     assert abs(p.s[-1] - man["paths"][0]["length_m"]) < 0.02
+
+
+@pytest.mark.slow
+def test_nmpc_tracks_the_circle_within_its_constraints():
+    """20 s of the circular path: every solve succeeds, the tracking error stays at millimetres, the hitch angles
+    stay inside the hard bounds (psi_cmd_max), and the NMPC is solved every SOLVE_EVERY steps."""
+    from analysis.studies.nmpc import SOLVE_EVERY, run_nmpc
+
+    cfg = load_config().with_overrides({"run": {"t_max_s": 20.0}})
+    r = run_nmpc(cfg, "circular")
+    assert r["status"] == "timeout"  # the horizon of this test, not a failure
+    kmax = int(20.0 / cfg.run.dt_s) + 2  # the simulator's step budget for t_max
+    assert r["failures"] == 0 and r["solves"] == len(range(0, kmax, SOLVE_EVERY))
+    assert r["rmse_y_m"] < 0.02 and r["psi_max_deg"] < min(cfg.limits.psi_cmd_max_deg)
+    assert r["rate_limited_share"] < 0.05

@@ -2,7 +2,7 @@
 conditions.
 
 Every controller of :data:`analysis.model.controllers.CONTROLLERS` that is named runs in the one simulator on every
-path of a suite: ``random100`` (:mod:`analysis.config.path_suite`, seeded, feasible for N = 2 and 3) or
+path of a suite (and ``nmpc``, :mod:`analysis.studies.nmpc`, on the simulator's kernel stepped from Python): ``random100`` (:mod:`analysis.config.path_suite`, seeded, feasible for N = 2 and 3) or
 ``builtin`` (the paper's four paths). A factor (:data:`FACTORS`) applies one disturbance of #13 to every run.
 The per-run metrics (status, RMSE_y, |psi|max, steering effort, the share of rate-limited steps, compute time per
 step) are aggregated per controller into the leaderboard. ``bsrvh-ff`` runs the shipped robust gains
@@ -73,6 +73,11 @@ def _config_for(cfg: Config, controller: str) -> Config:
 def _run_row(cfg: Config, path, controller: str) -> dict:
     from analysis.sim.simulate import simulate
 
+    if controller == "nmpc":
+        from analysis.studies.nmpc import run_nmpc
+
+        return run_nmpc(cfg, path)
+
     t0 = time.perf_counter()
     r = simulate(cfg, path, controller=controller)
     wall = time.perf_counter() - t0
@@ -134,6 +139,11 @@ class BenchmarkResult:
             lines.append(f"  {c:<10} {100 * b['success_rate']:7.1f}% {f(b['rmse_median_m'], '10.4f')} "
                          f"{f(b['rmse_p95_m'], '10.4f')} {f(b['psi_max_p95_deg'], '10.2f')} {b['effort']:8.3f} "
                          f"{100 * b['rate_limited_share']:8.1f}% {b['us_per_step']:8.2f}")
+        b = self.leaderboard.get("nmpc")
+        if b is not None and "solves" in b:
+            lines.append(f"  nmpc: {b['paths_run']} paths, {b['solves']} solves, {b['failed_solves']} failed (previous "
+                         f"plan shifted); solve time median {b['solve_ms_median']:.1f} ms, p95 {b['solve_ms_p95']:.1f} ms, "
+                         f"max {b['solve_ms_max']:.0f} ms")
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -149,16 +159,17 @@ class BenchmarkResult:
         ax[0].set_ylabel("completed [%]")
         ax[0].set_ylim(0, 105)
         ax[0].set_title(f"success rate, {self.suite}, N = {self.trailers}, {self.factor}")
-        data = [[1e3 * p["results"][c]["rmse_y_m"] for p in self.paths if p["results"][c]["status"] == "completed"]
-                for c in ctrls]
+        data = [[1e3 * p["results"][c]["rmse_y_m"] for p in self.paths
+                 if p["results"][c] is not None and p["results"][c]["status"] == "completed"] for c in ctrls]
         ax[1].boxplot([d if d else [np.nan] for d in data], tick_labels=ctrls)
         ax[1].set_yscale("log")
         ax[1].set_ylabel("RMSE_y of completed runs [mm]")
         ax[1].set_title("tracking error")
         worst = {}
         for c in ctrls:
-            worst[c] = max(self.paths, key=lambda p: (p["results"][c]["status"] != "completed",
-                                                      p["results"][c]["rmse_y_m"]))["name"]
+            ran = [p for p in self.paths if p["results"][c] is not None]
+            worst[c] = max(ran, key=lambda p: (p["results"][c]["status"] != "completed",
+                                               p["results"][c]["rmse_y_m"]))["name"]
         shown = set()
         for k, c in enumerate(ctrls):
             name = worst[c]
@@ -178,9 +189,17 @@ class BenchmarkResult:
 
 
 def _aggregate(rows: list[dict]) -> dict:
+    rows = [r for r in rows if r is not None]  # paths a subsampled controller (NMPC) did not run
     ok = [r for r in rows if r["status"] == "completed"]
     rm = np.array([r["rmse_y_m"] for r in ok])
-    return dict(success_rate=len(ok) / max(len(rows), 1),
+    extra = {}
+    if rows and "solves" in rows[0]:  # NMPC: the solve-time distribution and the failed solves
+        extra = dict(paths_run=len(rows), solves=int(sum(r["solves"] for r in rows)),
+                     failed_solves=int(sum(r["failures"] for r in rows)),
+                     solve_ms_median=float(np.median([r["solve_ms_median"] for r in rows])),
+                     solve_ms_p95=float(max(r["solve_ms_p95"] for r in rows)),
+                     solve_ms_max=float(max(r["solve_ms_max"] for r in rows)))
+    return dict(**extra, success_rate=len(ok) / max(len(rows), 1),
                 rmse_median_m=float(np.median(rm)) if rm.size else None,
                 rmse_p95_m=float(np.percentile(rm, 95)) if rm.size else None,
                 psi_max_p95_deg=float(np.percentile([r["psi_max_deg"] for r in rows], 95)),
@@ -190,7 +209,7 @@ def _aggregate(rows: list[dict]) -> dict:
 
 
 def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", factor: str = "none", seed: int = 0,
-              paths: list[str] | None = None, progress=None) -> BenchmarkResult:
+              paths: list[str] | None = None, progress=None, nmpc_paths: int | None = None) -> BenchmarkResult:
     """Run ``controllers`` on every path of ``suite`` under ``factor`` (module docstring).
 
     Parameters
@@ -208,12 +227,15 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
         Keep only these path names of the suite.
     progress : callable, optional
         Called with ``(done, total)``.
+    nmpc_paths : int, optional
+        Run ``nmpc`` on the first this many paths only (default: all of ``builtin``, 10 of a random suite; one
+        NMPC run costs 1-3 min); the leaderboard says how many.
     """
     from analysis.model.controllers import controller_spec
 
     if factor not in FACTORS:
         raise ConfigError(f"--factor {factor!r}: choose one of {', '.join(FACTORS)}")
-    names = [controller_spec(c).name for c in controllers]
+    names = ["nmpc" if c.lower() == "nmpc" else controller_spec(c).name for c in controllers]
     if not names:
         raise ConfigError("--controllers: name at least one controller")
     t0 = time.perf_counter()
@@ -224,13 +246,21 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
         if not plist:
             raise ConfigError(f"--paths {paths}: none of them is in the suite {suite}")
     cfgs = {c: _config_for(run_cfg, c) for c in names}
+    k_nmpc = len(plist) if suite == "builtin" else 10
+    k_nmpc = min(len(plist), k_nmpc if nmpc_paths is None else nmpc_paths)
     out, total = [], len(plist) * len(names)
     for i, p in enumerate(plist):
-        out.append(dict(name=p.name, results={c: _run_row(cfgs[c], p, c) for c in names}))
+        out.append(dict(name=p.name, results={c: _run_row(cfgs[c], p, c) if c != "nmpc" or i < k_nmpc else None
+                                              for c in names}))
         if progress is not None:
             progress((i + 1) * len(names), total)
     board = {c: _aggregate([p["results"][c] for p in out]) for c in names}
     res = BenchmarkResult(suite=suite, factor=factor, trailers=cfg.N, controllers=names, paths=out,
                           leaderboard=board, manifest=manifest, wall_time_s=round(time.perf_counter() - t0, 2))
     res._xy = {p.name: (np.asarray(p.x), np.asarray(p.y)) for p in plist}
+    if "nmpc" in names and factor in ("noise", "delay"):
+        res.notes.append(f"nmpc: the {factor} factor does not reach it yet (its loop sees the true state and applies "
+                         "its input at once); its row is undisturbed")
+    if "nmpc" in names and k_nmpc < len(plist):
+        res.notes.append(f"nmpc ran on the first {k_nmpc} of the {len(plist)} paths (subsampled: 1-3 min per run)")
     return res

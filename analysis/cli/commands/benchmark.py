@@ -14,7 +14,7 @@ import sys
 from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_dir, write_text_atomic
 from analysis.errors import ConfigError
 
-DEFAULT_CONTROLLERS = "bsrvh,bsrvh-ff,curv,dse,lqr"
+DEFAULT_CONTROLLERS = "bsrvh,bsrvh-ff,curv,dse,lqr,nmpc"
 
 
 def register(sub) -> None:
@@ -31,6 +31,8 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--figures", metavar="DIR", help="write benchmark_<suite>_N<N>_<factor>.png and benchmark.json")
     p.add_argument("--export", metavar="DIR", help="write the suite's paths (CSV, x_m,y_m) and manifest.json here")
+    p.add_argument("--nmpc-paths", type=int, metavar="K", help="run nmpc on the first K paths only (default: all "
+                   "of builtin, 10 of a random suite)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -40,6 +42,8 @@ def run(args) -> int:
 
     if not 0 <= args.seed <= 2**31 - 1:
         raise ConfigError(f"--seed {args.seed}: must be an integer in [0, 2147483647]")
+    if args.nmpc_paths is not None and not 0 <= args.nmpc_paths <= 10_000:
+        raise ConfigError(f"--nmpc-paths {args.nmpc_paths}: must be an integer in [0, 10000]")
     tail = args.suite[len("random"):] if args.suite.startswith("random") else ""
     if args.suite != "builtin" and not (args.suite.startswith("random") and tail.isdigit()
                                         and 1 <= int(tail) <= 10_000):
@@ -51,7 +55,8 @@ def run(args) -> int:
     from analysis.model.controllers import controller_spec
 
     for c in names:
-        controller_spec(c)  # an unknown name: one line listing the controllers
+        if c.lower() != "nmpc":
+            controller_spec(c)  # an unknown name: one line listing the controllers
     if args.export:
         paths, manifest = suite_paths(args.suite, cfg, seed=args.seed)
         for p in paths:
@@ -71,7 +76,8 @@ def run(args) -> int:
             bar.refresh()
 
     try:
-        res = benchmark(cfg, names, suite=args.suite, factor=args.factor, seed=args.seed, progress=progress)
+        res = benchmark(cfg, names, suite=args.suite, factor=args.factor, seed=args.seed, progress=progress,
+                        nmpc_paths=args.nmpc_paths)
     finally:
         if bar is not None:
             bar.close()

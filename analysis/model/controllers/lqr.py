@@ -39,8 +39,9 @@ __all__ = ["LQRSchedule", "lqr_law", "lqr_schedule", "pack_lqr"]
 class LQRSchedule:
     """The gain schedule: curvatures (1/m), steady states, steering (rad), gains and closed-loop eigenvalues."""
 
-    def __init__(self, kappa, x_eq, delta_eq, K, eigenvalues):
+    def __init__(self, kappa, x_eq, delta_eq, K, eigenvalues, S=None):
         self.kappa, self.x_eq, self.delta_eq, self.K, self.eigenvalues = kappa, x_eq, delta_eq, K, eigenvalues
+        self.S = S  # the Riccati solutions (cost-to-go matrices), one per curvature
 
     def spectral_abscissa(self) -> np.ndarray:
         """Largest real part of ``A - B K`` per curvature (1/s): negative means Hurwitz."""
@@ -62,7 +63,7 @@ def lqr_schedule(cfg) -> LQRSchedule:
                  *([1.0 / math.radians(w.psi_max_deg) ** 2] * N)])
     R = np.array([[1.0 / (w.delta_scale * dmax) ** 2]])
     grid = np.linspace(-w.kappa_max_inv_m, w.kappa_max_inv_m, w.kappa_points)
-    ks, xs, ds, Ks, eigs = [], [], [], [], []
+    ks, xs, ds, Ks, eigs, Ss = [], [], [], [], [], []
     for kappa in grid:
         try:
             x, d = model.plant_steady_turn(float(kappa))
@@ -71,12 +72,12 @@ def lqr_schedule(cfg) -> LQRSchedule:
         if abs(d) >= dmax:
             continue
         A, B = model.plant_jacobians(x, d, float(kappa))
-        K, _S, E = control.lqr(A, B, Q, R)
+        K, S, E = control.lqr(A, B, Q, R)
         ks.append(float(kappa)), xs.append(x), ds.append(float(d)), Ks.append(np.asarray(K).ravel())
-        eigs.append(np.asarray(E))
+        eigs.append(np.asarray(E)), Ss.append(np.asarray(S))
     if 0.0 not in ks:
         raise ConfigError("lqr: no steady state on the straight line (kappa = 0) to design the LQR about")
-    return LQRSchedule(np.array(ks), np.array(xs), np.array(ds), np.array(Ks), eigs)
+    return LQRSchedule(np.array(ks), np.array(xs), np.array(ds), np.array(Ks), eigs, np.array(Ss))
 
 
 def pack_lqr(cfg) -> np.ndarray:
