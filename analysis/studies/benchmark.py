@@ -159,11 +159,13 @@ class BenchmarkResult:
         ax[0].set_ylabel("completed [%]")
         ax[0].set_ylim(0, 105)
         ax[0].set_title(f"success rate, {self.suite}, N = {self.trailers}, {self.factor}")
-        data = [[1e3 * p["results"][c]["rmse_y_m"] for p in self.paths
+        # floored at 1e-3 mm: a path the chain starts on and never leaves (the straight line) has RMSE ~1e-12 m,
+        # which would stretch the log axis over ten decades
+        data = [[max(1e3 * p["results"][c]["rmse_y_m"], 1e-3) for p in self.paths
                  if p["results"][c] is not None and p["results"][c]["status"] == "completed"] for c in ctrls]
         ax[1].boxplot([d if d else [np.nan] for d in data], tick_labels=ctrls)
         ax[1].set_yscale("log")
-        ax[1].set_ylabel("RMSE_y of completed runs [mm]")
+        ax[1].set_ylabel("RMSE_y of completed runs [mm] (floor 1e-3)")
         ax[1].set_title("tracking error")
         worst = {}
         for c in ctrls:
