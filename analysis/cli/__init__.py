@@ -25,7 +25,8 @@ from analysis.errors import ConfigError
 __all__ = ["main"]
 
 #: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
-SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation", "benchmark"}
+SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation",
+              "benchmark"}
 
 
 def _compile_notice(command: str) -> None:

@@ -39,7 +39,7 @@ def bifurcation_section(ctx: Context) -> Section:
              "describing function of the angle and rate limits at the steering input predicts the cycle from the "
              "linear loop. 'Bounds the basin': the orbit displaced along its unstable Floquet direction converges to "
              "the equilibrium on one side and jackknifes on the other.")
-    rows, data = [], {}
+    rows, data, figures = [], {}, []
     for label, cfg in gain_sets(ctx.cfgs[2], "both").items():
         ctx.progress(f"bifurcation: {label}")
         lo, hi = RANGES[label]
@@ -56,16 +56,18 @@ def bifurcation_section(ctx: Context) -> Section:
                      "-" if df is None else f"{_mm(df.amplitude_e_y_m)}, w {df.omega_rad_s:.3g} rad/s",
                      f"{_mm(b.get('simulated_basin_e_y_m'))} / {_mm(b.get('ct_basin_e_y_m'))}",
                      "yes" if b.get("bounds_basin") else "no"])
-        sec.figure(ctx.fig(res.plot(), f"bifurcation_K_head_{label}.png"),
-                   f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of cycles "
-                   "marked), the critical pair, the orbit at the nominal gains over the simulated basin in (e_y, "
-                   "e_theta), and the describing function against the loop's Nyquist curve.")
-    sec.blocks.insert(1, dict(kind="table", headers=[
+        figures.append((ctx.fig(res.plot(), f"bifurcation_K_head_{label}.png"),
+                        f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of "
+                        "cycles marked), the critical pair, the orbit at the nominal gains over the simulated basin in "
+                        "(e_y, e_theta), and the describing function against the loop's Nyquist curve."))
+    sec.table([
         "gains", "K_head", "Hopf point in K_head", "fold of cycles", "orbit at nominal: e_y amplitude, period, "
         "multiplier", "describing function", "basin along e_y: simulator / CT model", "orbit bounds the basin"],
-        rows=rows, caption="N = 2, straight line. The e_y amplitude of the orbit is smaller than the basin's extent "
+        rows, "N = 2, straight line. The e_y amplitude of the orbit is smaller than the basin's extent "
         "along the e_y axis: the orbit carries hitch angles (psi_1 up to 0.11 rad at the paper's gains), while the "
-        "axis starts with the chain straight; the axis meets the orbit's stable manifold further out."))
+        "axis starts with the chain straight; the axis meets the orbit's stable manifold further out.")
+    for file, caption in figures:
+        sec.figure(file, caption)
     sec.data = data
     ctx.results["bifurcation"] = data
     return sec
