@@ -20,6 +20,7 @@ from analysis.model.closed_loop import ClosedLoop
 from analysis.nonlinear.describing import angle_df, predict_limit_cycle, steering_df
 from analysis.nonlinear.hopf import first_lyapunov, hopf_points
 from analysis.nonlinear.orbits import shoot
+from analysis.nonlinear.poincare import _return, _section_basis, map_orbit
 
 
 def _normal_form(omega: float, c1: complex):
@@ -131,6 +132,78 @@ def test_the_orbit_that_bounds_the_basin(paper):
     assert orb.period_s == pytest.approx(5.990, abs=0.01) and orb.amplitude(0) == pytest.approx(0.9589e-3, rel=1e-2)
     assert not orb.stable and max(abs(orb.multipliers)) == pytest.approx(7.01, rel=2e-2)
     b = _boundary_test(cfg, orb)
+    assert b["bounds_basin"] and sorted(b["sides"].values()) == ["converges", "escapes"]
+
+
+def _euler_hopf(h: float, eps: float = 1.0, mu: float = 1.0):
+    """Euler map (step ``h``) of ``r' = eps r (mu - r^2)``, ``theta' = 1``, with its Jacobian."""
+    x = ca.SX.sym("x", 2)
+    r2 = x[0] ** 2 + x[1] ** 2
+    step = x + h * ca.vertcat(eps * x[0] * (mu - r2) - x[1], eps * x[1] * (mu - r2) + x[0])
+    return ca.Function("phi", [x], [step, ca.jacobian(step, x)])
+
+
+@pytest.mark.parametrize("h", [0.01, 0.05, 0.1])
+def test_poincare_fixed_point_of_the_euler_map_of_the_hopf_normal_form(h):
+    """Oracle: the Euler map of the normal form (eps = 0.05) has the invariant circle
+    r^2 = 1 + (1 - sqrt(1 - h^2)) / (h eps), rotated by asin(h) per step. The section fixed point lies on it within
+    the chord of one step over 1 - mu (the returned point is off the curve by at most a chord, and the map
+    contracts that offset by mu per return), its return time is 2 pi h / asin(h) within one step, and its radial multiplier is
+    R'(r)^m over m = 2 pi / asin(h) steps, R(rho) = rho sqrt((1 + h eps (1 - rho^2))^2 + h^2), R'(r) =
+    1 - 2 h eps r^2 (1 + h eps (1 - r^2))."""
+    eps = 0.05
+    orb = map_orbit(_euler_hopf(h, eps), [1.0, 0.0], [0.0, 1.0], dt=h, period_guess_s=2 * math.pi,
+                    x_eq=[0.0, 0.0])
+    r = math.sqrt(1 + (1 - math.sqrt(1 - h * h)) / (h * eps))
+    chord = r * (1 - math.cos(math.asin(h) / 2))
+    assert abs(np.hypot(*orb.x0) - r) <= chord / (1 - abs(orb.multipliers[0])) + 1e-12
+    assert orb.period_s == pytest.approx(2 * math.pi * h / math.asin(h), abs=h)
+    dR = 1 - 2 * h * eps * r * r * (1 + h * eps * (1 - r * r))
+    m = 2 * math.pi / math.asin(h)
+    assert abs(orb.multipliers[0]) == pytest.approx(dR ** m, rel=0.02)
+    assert orb.stable and orb.residual < 1e-10
+
+
+def test_poincare_map_jacobian_is_exact():
+    """The analytic Jacobian of the Poincare map (products of the AD Jacobians and the interpolation's
+    derivative) against central differences; the check fails without the interpolation term."""
+    phi = _euler_hopf(0.05, mu=0.8)
+    c, x_ref = np.array([0.0, 1.0]), np.array([0.9, 0.0])
+    x = x_ref + np.array([0.01, 0.0])
+    P, DP, k, s, _xs = _return(phi, x, c, x_ref, 60, 400)
+    Q = _section_basis(c)
+    fd = np.column_stack([(_return(phi, x + e * 1e-6, c, x_ref, 60, 400)[0]
+                           - _return(phi, x - e * 1e-6, c, x_ref, 60, 400)[0]) / 2e-6 for e in np.eye(2)])
+    assert np.max(np.abs(DP - fd)) < 1e-6
+    assert np.max(np.abs(Q.T @ DP @ Q - Q.T @ fd @ Q)) < 1e-6
+    M_k = np.eye(2)  # the naive Jacobian, the iterates' product alone, misses the moving crossing: it can fail
+    for z in _xs[:-1]:
+        M_k = np.array(phi(z)[1]) @ M_k
+    assert np.max(np.abs(M_k - fd)) > 1e-3
+
+
+@pytest.mark.slow
+def test_euler_map_orbit_bounds_the_simulators_basin(paper):
+    """Regression (paper gains, N = 2): the simulator's Euler map (dt = 0.02 s, Eq. (28)) has an unstable orbit,
+    the fixed point of its Poincare map, within 1 % in e_y of the steering-state CT orbit, with a return time
+    within 1 % of its period; the map's two-sided test puts it on the basin boundary."""
+    from analysis.nonlinear.bifurcation import _df_guess, _field, _map_boundary_test
+
+    cfg, model, lin = paper
+    dmax = math.radians(cfg.limits.delta_max_deg)
+    d = predict_limit_cycle(lin, dmax, math.radians(cfg.limits.delta_rate_max_deg_s))
+    x0, T = _df_guess(lin, d, np.zeros(4))
+    orb = shoot(_field(model, 0.0), 1.2 * x0, T, x_eq=np.zeros(4))
+    ms = ClosedLoop(cfg, steering_state=True)
+    d0 = float(np.clip(model.delta_cmd(orb.x0[None, :], 0.0)[0], -dmax, dmax))
+    ct = shoot(_field(ms, 0.0), np.r_[orb.x0, d0], orb.period_s, x_eq=np.zeros(5), tol=1e-9)
+    eo = map_orbit(ms.euler_function(0.0), ct.x0, np.array(ms.F(ct.x0, 0.0)).ravel(), cfg.run.dt_s, ct.period_s,
+                   x_eq=np.zeros(5))
+    assert eo.amplitude(0) == pytest.approx(ct.amplitude(0), rel=1e-2)
+    assert eo.amplitude(0) == pytest.approx(0.9343e-3, rel=1e-2)
+    assert eo.period_s == pytest.approx(ct.period_s, rel=1e-2) and eo.steps == 299
+    assert not eo.stable and abs(eo.multipliers[0]) == pytest.approx(5.19, rel=2e-2)
+    b = _map_boundary_test(ms, eo, cfg.run.dt_s, 600.0)
     assert b["bounds_basin"] and sorted(b["sides"].values()) == ["converges", "escapes"]
 
 

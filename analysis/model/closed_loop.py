@@ -240,6 +240,12 @@ class ClosedLoop:
         h = self.cfg.run.dt_s if dt is None else float(dt)
         return np.array(self._c.J_step(np.asarray(x, dtype=float), kappa, self.p, h))
 
+    def euler_function(self, kappa: float = 0.0, dt: float | None = None) -> ca.Function:
+        """CasADi ``x -> (Phi(x), dPhi/dx)``: the Euler map (:meth:`euler`) and its AD Jacobian, parameters bound."""
+        h = self.cfg.run.dt_s if dt is None else float(dt)
+        return ca.Function("euler_map_jac", [self.x], [self._c.step(self.x, kappa, self.p, h),
+                                                       self._c.J_step(self.x, kappa, self.p, h)])
+
     def parameter_batch(self, **gains) -> np.ndarray:
         """Parameter vectors (B, P) with gains set by name to arrays of one shape (a gain grid), flattened."""
         arrays = {k: np.asarray(v, dtype=float) for k, v in gains.items()}

@@ -8,7 +8,9 @@ For a configuration and one parameter (a gain, ``v0``, ``kappa`` or the steering
 2. the periodic orbits of the continuous-time model with the steering-angle limit, by shooting
    (:mod:`analysis.nonlinear.orbits`), continued over the range from the nominal value: the orbit that surrounds
    the stable equilibrium (found from the describing-function guess) and, past a Hopf point, the orbit born there
-   (from its normal form);
+   (from its normal form); at the nominal value also the orbit of the model with the steering state (lag and
+   rate limit) and the orbit of the simulator's Euler map (Eq. (28)) as a fixed point of its Poincare map
+   (:mod:`analysis.nonlinear.poincare`), with its own two-sided test;
 3. the describing-function prediction of the angle and rate limits (:mod:`analysis.nonlinear.describing`) at each
    value;
 4. at the nominal value: whether the orbit bounds the basin (the two sides of its unstable Floquet direction are
@@ -39,6 +41,7 @@ from analysis.nonlinear.describing import DFPrediction, loop_response, predict_l
 from analysis.nonlinear.hopf import (PARAMETERS, HopfPoint, branch, configured, critical_pair, hopf_points,
                                     parameter_value)
 from analysis.nonlinear.orbits import PeriodicOrbit, shoot
+from analysis.nonlinear.poincare import MapOrbit, map_orbit
 from analysis.outputs import jsonable
 
 __all__ = ["BifurcationResult", "bifurcation_study", "ct_axis_basin", "parameter_unit"]
@@ -137,6 +140,9 @@ class BifurcationResult:
     actuator_orbit : PeriodicOrbit or None
         The nominal orbit of the model with the steering state (first-order lag ``tau = dt`` and the rate limit,
         the continuous counterpart of Eq. (28)).
+    euler_orbit : MapOrbit or None
+        The nominal orbit of the simulator's Euler map (Eq. (28), step ``cfg.run.dt_s``): the fixed point of its
+        Poincare map on the hyperplane through the steering-state orbit's start, normal to the flow there.
     notes : list of str
     """
 
@@ -156,6 +162,7 @@ class BifurcationResult:
     cfg: Config | None = None
     basin_map: dict | None = None
     actuator_orbit: PeriodicOrbit | None = None
+    euler_orbit: MapOrbit | None = None
     notes: list = field(default_factory=list)
     wall_time_s: float = 0.0
 
@@ -172,6 +179,8 @@ class BifurcationResult:
             describing_function_branch=self.df,
             nominal_orbit=None if self.nominal_orbit is None else self.nominal_orbit.to_dict(self.names),
             nominal_orbit_steering_state=None if self.actuator_orbit is None else self.actuator_orbit.to_dict(
+                (*self.names, "delta")),
+            nominal_orbit_euler_map=None if self.euler_orbit is None else self.euler_orbit.to_dict(
                 (*self.names, "delta")),
             boundary=self.boundary, notes=list(self.notes), wall_time_s=self.wall_time_s))
 
@@ -194,6 +203,12 @@ class BifurcationResult:
             lines.append(f"  with the steering state (lag and rate limit): e_y amplitude {1e3 * a.amplitude(0):.4g} "
                          "mm, "
                          f"period {a.period_s:.4g} s, largest |multiplier| {max(abs(a.multipliers)):.4g}")
+        e = self.euler_orbit
+        if e is not None:
+            lines.append(f"  Euler map (dt {e.dt_s:g} s, Poincare fixed point): e_y amplitude {1e3 * e.amplitude(0):.4g} "
+                         f"mm, return time {e.period_s:.4g} s ({e.steps} steps), largest |multiplier| "
+                         f"{max(abs(e.multipliers)):.4g}; its unstable direction: "
+                         f"{self.boundary.get('euler_map', {}).get('verdict', '-')}")
         d = self.describing_function
         if d is not None:
             lines.append(f"  describing function: e_y amplitude {1e3 * d.amplitude_e_y_m:.4g} mm at "
@@ -326,6 +341,43 @@ def _boundary_test(cfg: Config, orb: PeriodicOrbit, eps: float = 1e-5) -> dict:
                 bounds_basin=sides == ["converges", "escapes"])
 
 
+def _map_boundary_test(model: ClosedLoop, orb: MapOrbit, dt: float, horizon_s: float, eps: float = 1e-5) -> dict:
+    """Iterate the Euler map from the orbit displaced both ways along its unstable section direction.
+
+    Converges: after ``horizon_s`` the e_y and e_theta errors are below 1 % of the orbit's amplitudes in them (the
+    Euler map's slow pair, ``|1 + dt lambda|``, decays more slowly than the flow's). Escapes: a hitch angle past
+    90 deg (the chain folds; the map has no jackknife stop) or a non-finite state.
+    """
+    k = int(np.argmax(np.abs(orb.multipliers)))
+    if abs(orb.multipliers[k]) <= 1.0:
+        return dict(verdict="no unstable direction (a stable orbit)", bounds_basin=False)
+    v = np.real(orb.directions[:, k])
+    v /= np.linalg.norm(v)
+    x = ca.SX.sym("x", model.n_states)
+    steps = int(round(horizon_s / dt))
+    chunk = 1000
+    run = ca.Function("phi", [x], [model.euler_function(0.0, dt)(x)[0]]).mapaccum("run", chunk)
+    hitch = slice(2, 2 + model.N)
+    ends = {}
+    for sign in (1, -1):
+        cur, end = orb.x0 + sign * eps * np.max(np.abs(orb.x0)) * v, "converges"
+        for _ in range(max(1, steps // chunk)):
+            traj = np.array(run(cur))
+            if not np.all(np.isfinite(traj)) or np.max(np.abs(traj[hitch])) > 0.5 * math.pi:
+                end = "escapes"
+                break
+            cur = traj[:, -1]
+        if end == "converges" and (abs(cur[0]) >= 0.01 * orb.amplitude(0) or abs(cur[1]) >= 0.01 * orb.amplitude(1)):
+            end = "neither (still moving at the horizon)"
+        ends[sign] = end
+    sides = sorted(ends.values())
+    bounds = sides == ["converges", "escapes"]
+    verdict = ("bounds the basin: one side converges to the equilibrium, the other escapes (jackknife)" if bounds
+               else f"does not separate: sides {ends[1]} / {ends[-1]}")
+    return dict(multiplier=float(abs(orb.multipliers[k])), sides={"+": ends[1], "-": ends[-1]}, verdict=verdict,
+                bounds_basin=bounds)
+
+
 def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str = "bsrvh",
                       settings: BifurcationSettings | None = None, progress=None, basin_map: bool = True
                       ) -> BifurcationResult:
@@ -403,6 +455,15 @@ def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str =
                                    x_eq=np.zeros(ms.n_states), tol=max(s.shoot_tol, 1e-9))
         except ConfigError as exc:
             notes.append(f"the orbit of the model with the steering state (rate limit) was not found: {exc}")
+    euler_orbit, euler_test = None, None
+    if actuator_orbit is not None:  # the simulator's own map: a fixed point of its Poincare map
+        try:
+            euler_orbit = map_orbit(ms.euler_function(0.0, cfg.run.dt_s), actuator_orbit.x0,
+                                    np.array(ms.F(actuator_orbit.x0, 0.0)).ravel(), cfg.run.dt_s,
+                                    actuator_orbit.period_s, x_eq=np.zeros(ms.n_states))
+            euler_test = _map_boundary_test(ms, euler_orbit, cfg.run.dt_s, s.basin_horizon_s)
+        except ConfigError as exc:
+            notes.append(f"the orbit of the Euler map was not found: {exc}")
     orbits: list[dict] = []
     if nominal_orbit is not None and name != "kappa":
         start = int(np.searchsorted(values, nominal))
@@ -438,6 +499,8 @@ def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str =
     boundary: dict = {"cycle_fold": fold}
     if nominal_orbit is not None:
         boundary.update(_boundary_test(cfg, nominal_orbit))
+    if euler_test is not None:
+        boundary["euler_map"] = dict(euler_test, orbit_e_y_amplitude_m=euler_orbit.amplitude(0))
     from analysis.model.gains import gain_vector
     from analysis.studies.pareto import simulated_basin
 
@@ -446,11 +509,14 @@ def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str =
     if nominal_orbit is not None:
         boundary["orbit_e_y_amplitude_m"] = nominal_orbit.amplitude(0)
         boundary["orbit_over_simulated_basin"] = nominal_orbit.amplitude(0) / boundary["simulated_basin_e_y_m"]
+    if euler_orbit is not None:
+        boundary["euler_map"]["orbit_over_simulated_basin"] = (euler_orbit.amplitude(0)
+                                                                / boundary["simulated_basin_e_y_m"])
     bmap = _basin_map(cfg, nominal_orbit, boundary["simulated_basin_e_y_m"], s) if basin_map else None
     return BifurcationResult(label=label, param=name, unit=unit, nominal=nominal, values=values, branch=data,
                              hopf_points=hopf, orbits=orbits, df=df, nominal_orbit=nominal_orbit,
                              describing_function=pred, boundary=boundary, names=model.names, cfg=cfg, basin_map=bmap,
-                             actuator_orbit=actuator_orbit,
+                             actuator_orbit=actuator_orbit, euler_orbit=euler_orbit,
                              notes=notes, wall_time_s=round(time.perf_counter() - t0, 2))
 
 

@@ -77,6 +77,10 @@ def _orbit(ax, res) -> None:
     if o is not None:
         ax.plot(1e3 * o.samples[:, 0], 1e3 * o.samples[:, 1], color=VERMILION, lw=1.8,
                 label=f"{'stable' if o.stable else 'unstable'} orbit, T = {o.period_s:.3g} s (projection)")
+    e = res.euler_orbit
+    if e is not None:
+        ax.plot(1e3 * e.samples[::3, 0], 1e3 * e.samples[::3, 1], ".", color="black", ms=2.5,
+                label=f"Euler map (dt {e.dt_s:g} s): Poincare fixed point's iterates, every 3rd")
     b = res.boundary.get("simulated_basin_e_y_m") if res.boundary else None
     if b is not None:
         ax.axvline(1e3 * b, color=BLUE, ls="--", lw=1, label=f"simulated basin along e_y, {1e3 * b:.3g} mm")

@@ -36,6 +36,8 @@ def bifurcation_section(ctx: Context) -> Section:
              "of its real part, classified by the first Lyapunov coefficient l1 (AD derivatives to third order; l1 < 0 "
              "supercritical). Periodic orbits of the continuous-time model with the steering-angle limit are found "
              "by shooting (CVODES) and continued in K_head; their Floquet multipliers give their stability. The "
+             "simulator's own Euler map (dt = run.dt_s, with the steering state and rate limit of Eq. (28)) has "
+             "its orbit as the fixed point of a Poincare map on a hyperplane (crossings interpolated). The "
              "describing function of the angle and rate limits at the steering input predicts the cycle from the "
              "linear loop. 'Bounds the basin': the orbit displaced along its unstable Floquet direction converges to "
              "the equilibrium on one side and jackknifes on the other.")
@@ -48,21 +50,24 @@ def bifurcation_section(ctx: Context) -> Section:
         data[label] = d
         hopf = "; ".join(f"{h.value:.4g} (w {h.omega_rad_s:.3g} rad/s, l1 {h.l1:+.3g}, {h.criticality})"
                          for h in res.hopf_points if h.l1 is not None) or "none in range"
-        o, df, b = res.nominal_orbit, res.describing_function, res.boundary
+        o, e, df, b = res.nominal_orbit, res.euler_orbit, res.describing_function, res.boundary
         fold = b.get("cycle_fold")
         rows.append([label, f"{res.nominal:.4g}", hopf, "-" if fold is None else f"{fold['param_value']:.5g}",
                      "-" if o is None else f"{_mm(o.amplitude(0))}, T {o.period_s:.3g} s, max |mu| "
                                            f"{max(abs(o.multipliers)):.3g}",
+                     "-" if e is None else f"{_mm(e.amplitude(0))}, T {e.period_s:.3g} s, max |mu| "
+                                           f"{max(abs(e.multipliers)):.3g}",
                      "-" if df is None else f"{_mm(df.amplitude_e_y_m)}, w {df.omega_rad_s:.3g} rad/s",
                      f"{_mm(b.get('simulated_basin_e_y_m'))} / {_mm(b.get('ct_basin_e_y_m'))}",
-                     "yes" if b.get("bounds_basin") else "no"])
+                     "/".join("yes" if t.get("bounds_basin") else "no" for t in (b, b.get("euler_map", {})))])
         figures.append((ctx.fig(res.plot(), f"bifurcation_K_head_{label}.png"),
                         f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of "
                         "cycles marked), the critical pair, the orbit at the nominal gains over the simulated basin in "
                         "(e_y, e_theta), and the describing function against the loop's Nyquist curve."))
     sec.table([
-        "gains", "K_head", "Hopf point in K_head", "fold of cycles", "orbit at nominal: e_y amplitude, period, "
-        "multiplier", "describing function", "basin along e_y: simulator / CT model", "orbit bounds the basin"],
+        "gains", "K_head", "Hopf point in K_head", "fold of cycles", "CT orbit at nominal: e_y amplitude, period, "
+        "multiplier", "Euler-map orbit (Poincare fixed point)", "describing function",
+        "basin along e_y: simulator / CT model", "orbit bounds the basin: CT / Euler map"],
         rows, "N = 2, straight line. The e_y amplitude of the orbit is smaller than the basin's extent "
         "along the e_y axis: the orbit carries hitch angles (psi_1 up to 0.11 rad at the paper's gains), while the "
         "axis starts with the chain straight; the axis meets the orbit's stable manifold further out.")
