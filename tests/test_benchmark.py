@@ -61,8 +61,9 @@ def test_cli_bad_inputs(capsys, tmp_path):
     for argv, needle in ((["benchmark", "--suite", "random0"], "--suite"),
                          (["benchmark", "--controllers", "bsrvh,mpc"], "mpc"),
                          (["benchmark", "--controllers", ","], "--controllers"),
-                         (["benchmark", "--seed", "-1"], "--seed")):
-        assert main([*argv, "--no-progress"]) == 2, argv
+                         (["benchmark", "--seed", "-1"], "--seed"),
+                         (["benchmark", "--workers", "0"], "--workers")):
+        assert main([*argv, "--no-progress", "--dask", "off"]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0], (argv, err)
 
@@ -70,7 +71,7 @@ def test_cli_bad_inputs(capsys, tmp_path):
 def test_cli_export_writes_the_paths_and_manifest(tmp_path, capsys):
     out = tmp_path / "suite"
     assert main(["benchmark", "--suite", "random2", "--controllers", "lqr", "--export", str(out), "--json",
-                 "--no-progress"]) == 0
+                 "--no-progress", "--dask", "off"]) == 0
     data = json.loads(capsys.readouterr().out)
     man = json.loads((out / "manifest.json").read_text())
     assert len(man["paths"]) == 2 and sorted(p.name for p in out.glob("*.csv")) == [
@@ -81,6 +82,26 @@ def test_cli_export_writes_the_paths_and_manifest(tmp_path, capsys):
 
     p = load_csv_path(out / "random-000-000.csv", 0.01)
     assert abs(p.s[-1] - man["paths"][0]["length_m"]) < 0.02
+
+
+@pytest.mark.slow
+def test_dask_cluster_gives_the_rows_of_the_serial_run():
+    """Two worker processes give the same rows, in the same order, as the run in this process (every run is
+    deterministic; the noise is seeded per run). us_per_step is a timing and is left out."""
+    from analysis.studies.sweep import dask_client
+
+    cfg = load_config()
+    kw = dict(suite="random3", factor="noise", controllers=["bsrvh", "lqr", "curv"])
+    serial = benchmark(cfg, **kw)
+    with dask_client(None, n_workers=2, processes=True) as client:
+        par = benchmark(cfg, client=client, **kw)
+
+    def rows(res):
+        return [(p["name"], {c: {k: v for k, v in r.items() if k != "us_per_step"} for c, r in p["results"].items()})
+                for p in res.paths]
+
+    assert rows(par) == rows(serial)
+    assert [p["name"] for p in par.paths] == [p.name for p in random_suite(3, seed=0).paths]
 
 
 @pytest.mark.slow

@@ -46,7 +46,7 @@ OPTIONS = {
     "bifurcation": ["--param", "--range", "--points", "--controller", "--trailers", "--config", "--figures", "--json",
                     "--no-map"],
     "benchmark": ["--suite", "--controllers", "--trailers", "--config", "--factor", "--seed", "--json", "--figures",
-                  "--export", "--no-progress"],
+                  "--export", "--no-progress", "--dask", "--workers"],
     "robustness": ["--factor", "--controller", "--runs", "--seed", "--figures", "--workers", "--trailers",
                    "--config", "--json", "--no-curves"],
 }

@@ -210,8 +210,14 @@ def _aggregate(rows: list[dict]) -> dict:
                 us_per_step=float(np.median([r["us_per_step"] for r in rows])))
 
 
+def _run_group(cfgs: dict, path, names: tuple) -> dict:
+    """The rows of ``names`` on one path (one Dask task)."""
+    return {c: _run_row(cfgs[c], path, c) for c in names}
+
+
 def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", factor: str = "none", seed: int = 0,
-              paths: list[str] | None = None, progress=None, nmpc_paths: int | None = None) -> BenchmarkResult:
+              paths: list[str] | None = None, progress=None, nmpc_paths: int | None = None,
+              client=None) -> BenchmarkResult:
     """Run ``controllers`` on every path of ``suite`` under ``factor`` (module docstring).
 
     Parameters
@@ -232,6 +238,12 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
     nmpc_paths : int, optional
         Run ``nmpc`` on the first this many paths only (default: all of ``builtin``, 10 of a random suite; one
         NMPC run costs 1-3 min); the leaderboard says how many.
+    client : distributed.Client, optional
+        Run on this Dask cluster: one task per path for the compiled controllers and one per NMPC run (submitted
+        first, the longest). The first path runs in this process first, so that the workers load the compiled
+        code from numba's disk cache instead of each compiling it. ``None``: in this process, in order. The rows
+        are the same either way (every run is deterministic; the noise is seeded per run); ``us_per_step`` is
+        measured on whichever core ran it.
     """
     from analysis.model.controllers import controller_spec
 
@@ -250,19 +262,36 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
     cfgs = {c: _config_for(run_cfg, c) for c in names}
     k_nmpc = len(plist) if suite == "builtin" else 10
     k_nmpc = min(len(plist), k_nmpc if nmpc_paths is None else nmpc_paths)
-    out, total = [], len(plist) * len(names)
-    for i, p in enumerate(plist):
-        out.append(dict(name=p.name, results={c: _run_row(cfgs[c], p, c) if c != "nmpc" or i < k_nmpc else None
-                                              for c in names}))
+    compiled = tuple(c for c in names if c != "nmpc")
+    groups = [(i, ("nmpc",)) for i in range(k_nmpc) if "nmpc" in names] + [(i, compiled) for i in range(len(plist))
+                                                                           if compiled]
+    rows: list[dict] = [dict() for _ in plist]
+    total, done = sum(len(g) for _, g in groups), 0
+
+    def collect(i: int, got: dict) -> None:
+        nonlocal done
+        rows[i].update(got)
+        done += len(got)
         if progress is not None:
-            progress((i + 1) * len(names), total)
+            progress(done, total)
+
+    if client is None:
+        for i, g in sorted(groups):
+            collect(i, _run_group(cfgs, plist[i], g))
+    else:
+        from distributed import as_completed
+
+        if compiled:  # compile (or load) in this process first: the workers then hit the disk cache
+            collect(0, _run_group(cfgs, plist[0], compiled))
+            groups.remove((0, compiled))
+        futures = {client.submit(_run_group, cfgs, plist[i], g, pure=False): i for i, g in groups}
+        for fut in as_completed(futures):
+            collect(futures[fut], fut.result())
+    out = [dict(name=p.name, results={c: rows[i].get(c) for c in names}) for i, p in enumerate(plist)]
     board = {c: _aggregate([p["results"][c] for p in out]) for c in names}
     res = BenchmarkResult(suite=suite, factor=factor, trailers=cfg.N, controllers=names, paths=out,
                           leaderboard=board, manifest=manifest, wall_time_s=round(time.perf_counter() - t0, 2))
     res._xy = {p.name: (np.asarray(p.x), np.asarray(p.y)) for p in plist}
-    if "nmpc" in names and factor in ("noise", "delay"):
-        res.notes.append(f"nmpc: the {factor} factor does not reach it yet (its loop sees the true state and applies "
-                         "its input at once); its row is undisturbed")
     if "nmpc" in names and k_nmpc < len(plist):
         res.notes.append(f"nmpc ran on the first {k_nmpc} of the {len(plist)} paths (subsampled: 1-3 min per run)")
     return res

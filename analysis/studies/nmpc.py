@@ -15,7 +15,11 @@ applies the previous plan shifted, and is counted.
 
 Closed loop (:func:`run_nmpc`): the simulator's own kernel (:mod:`analysis.model.kernel`: chain geometry, the
 nearest reference point, Eq. (28) and the Euler step at ``run.dt_s``), stepped from Python; the NMPC is solved
-every :data:`SOLVE_EVERY` simulator steps (0.1 s) and its first input held in between.
+every :data:`SOLVE_EVERY` simulator steps (0.1 s) and its first input held in between. The plant options of the
+configuration reach it as they reach the compiled laws: with ``[sensing]`` the NMPC sees the measured state
+(:func:`analysis.sim.loop.measure`, numba's generator seeded with ``sensing.seed``; RMSE_y and |psi|max are the
+true ones), ``actuator.steering_delay_s`` delays its input by whole steps on the simulator's command line, and
+hitch offsets act on the plant while the prediction model stays on-axle (as the laws do).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import time
 
 import casadi as ca
 import numpy as np
+from numba import njit
 
 from analysis.config.params import Config
 
@@ -32,6 +37,12 @@ __all__ = ["BUDGET_S", "HORIZON", "NMPC", "SOLVE_EVERY", "STEP_S", "run_nmpc"]
 
 #: Prediction intervals, interval length (s), simulator steps between solves, CPU budget of one solve (s).
 HORIZON, STEP_S, SOLVE_EVERY, BUDGET_S = 25, 0.2, 5, 0.5
+
+
+@njit(cache=True)
+def _seed_numba(seed: int) -> None:
+    """Seed numba's generator (the one :func:`analysis.sim.loop.measure` draws from)."""
+    np.random.seed(seed)
 
 
 class NMPC:
@@ -143,12 +154,20 @@ def run_nmpc(cfg: Config, path) -> dict:
                                        reference_point, scratch, steer, wrap)
     from analysis.sim.simulate import default_initial_state, make_setup
 
+    from analysis.sim.loop import measure
+
     setup = make_setup(cfg, path, controller="lqr")
-    m, ref = setup.model, setup.reference
+    m, ref, cmd_line = setup.model, setup.reference, setup.command
     N = cfg.N
     state = default_initial_state(setup).astype(float)
     nxt, pos, vel, trig, _errs, _stage = scratch(state)
-    ctrl = NMPC(cfg)
+    meas, pos_m, vel_m, trig_m, _e, _s = scratch(state)
+    if m.sensed:
+        _seed_numba(m.seed)
+    buf = np.full(cmd_line.delay + 1, cmd_line.delta_ref)
+    # the prediction model stays on-axle, as the laws do (the plant's offsets act through the kernel's m.a)
+    ctrl = NMPC(cfg.with_overrides({"vehicle": {"hitch_offsets_m": [0.0] * N}}) if any(cfg.vehicle.hitch_offsets_m)
+                else cfg)
     ks, xs_tab, ds_tab, S_tab = _schedule(cfg)
     ds_path = float(ref.s[1] - ref.s[0])
     ahead = np.round(abs(cfg.run.v0_m_s) * STEP_S * np.arange(HORIZON + 1) / ds_path).astype(int)
@@ -164,10 +183,14 @@ def run_nmpc(cfg: Config, path) -> dict:
         if k > 0 and jackknifed(trig, cos_jk):
             status = "jackknife"
             break
-        j = nearest_in_window(pos[N, 0], pos[N, 1], ref.x, ref.y, j, ref.window, ref.step_max)
-        xr, yr, thr = reference_point(pos[N, 0], pos[N, 1], ref.x, ref.y, ref.theta, j, ref.interpolate)
-        beta = state[2 + N] + (math.pi if cfg.run.reverse else 0.0)
-        e_y, e_th = pose_errors(pos[N, 0], pos[N, 1], beta, xr, yr, thr)
+        seen, p_seen = state, pos
+        if m.sensed:  # the controller sees the measured state; RMSE_y and |psi|max are the true ones
+            measure(state, m.sense, meas)
+            chain_geometry(meas, m.L, m.a, m.v0, pos_m, vel_m, trig_m)
+            seen, p_seen = meas, pos_m
+        j = nearest_in_window(p_seen[N, 0], p_seen[N, 1], ref.x, ref.y, j, ref.window, ref.step_max)
+        xr, yr, thr = reference_point(p_seen[N, 0], p_seen[N, 1], ref.x, ref.y, ref.theta, j, ref.interpolate)
+        e_y = pose_errors(pos[N, 0], pos[N, 1], 0.0, xr, yr, thr)[0]  # the true lateral error
         sum_e2 += e_y * e_y
         n_e += 1
         psi = np.array([wrap(state[2 + i - 1] - state[2 + i]) for i in range(1, N + 1)])
@@ -176,7 +199,10 @@ def run_nmpc(cfg: Config, path) -> dict:
             status = "completed"
             break
         if k % SOLVE_EVERY == 0:
-            x = np.r_[e_y, e_th, psi[::-1]]
+            beta = seen[2 + N] + (math.pi if cfg.run.reverse else 0.0)
+            ey_seen, e_th = pose_errors(p_seen[N, 0], p_seen[N, 1], beta, xr, yr, thr)
+            psi_seen = np.array([wrap(seen[2 + i - 1] - seen[2 + i]) for i in range(1, N + 1)])
+            x = np.r_[ey_seen, e_th, psi_seen[::-1]]
             kap = ref.kappa[np.minimum(j + ahead, ref.kappa.size - 1)]
             x_star = np.array([np.interp(kap, ks, xs_tab[:, c]) for c in range(N + 2)])
             u_star = np.interp(kap[:-1], ks, ds_tab)
@@ -184,7 +210,11 @@ def run_nmpc(cfg: Config, path) -> dict:
             u, ok, took = ctrl.solve(x, delta, kap, x_star, u_star, S)
             solves.append(took)
             failures += not ok
-        new = steer(u, delta, m.delta_max, m.rate_dt, m.alpha)
+        applied = u
+        if cmd_line.active:  # the simulator's command line: scaled and delayed by whole steps
+            buf[k % (cmd_line.delay + 1)] = cmd_line.delta_ref + cmd_line.gain * (u - cmd_line.delta_ref)
+            applied = buf[(k + 1) % (cmd_line.delay + 1)]
+        new = steer(applied, delta, m.delta_max, m.rate_dt, m.alpha)
         effort += abs(new - delta)
         limited += abs(new - delta) >= m.rate_dt * (1 - 1e-9)
         delta = new

@@ -1,8 +1,10 @@
 """``bsrvh benchmark [--suite random100|builtin] [--controllers bsrvh,bsrvh-ff,curv,dse,lqr] [--trailers N]
-[--factor none|noise|delay|offset|speed] [--json] [--figures DIR] [--export DIR]``.
+[--factor none|noise|delay|offset|speed] [--json] [--figures DIR] [--export DIR] [--dask ADDRESS] [--workers W]``.
 
 Every controller on every path of the suite under the same conditions, and the leaderboard
-(:mod:`analysis.studies.benchmark`). ``--export DIR`` writes the suite's paths as CSV with its manifest.
+(:mod:`analysis.studies.benchmark`). ``--export DIR`` writes the suite's paths as CSV with its manifest. The runs
+go to a local Dask cluster of ``--workers`` processes by default (the compiled loops hold the GIL, so processes,
+not threads), to a running scheduler with ``--dask tcp://host:8786``, or stay in this process with ``--dask off``.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ def register(sub) -> None:
     p.add_argument("--export", metavar="DIR", help="write the suite's paths (CSV, x_m,y_m) and manifest.json here")
     p.add_argument("--nmpc-paths", type=int, metavar="K", help="run nmpc on the first K paths only (default: all "
                    "of builtin, 10 of a random suite)")
+    p.add_argument("--dask", metavar="ADDRESS", default="local",
+                   help="'local' (default: a local cluster of --workers processes), a scheduler address, or 'off'")
+    p.add_argument("--workers", type=int, default=2, metavar="W", help="workers of the local cluster (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -44,6 +49,8 @@ def run(args) -> int:
         raise ConfigError(f"--seed {args.seed}: must be an integer in [0, 2147483647]")
     if args.nmpc_paths is not None and not 0 <= args.nmpc_paths <= 10_000:
         raise ConfigError(f"--nmpc-paths {args.nmpc_paths}: must be an integer in [0, 10000]")
+    if not 1 <= args.workers <= 256:
+        raise ConfigError(f"--workers {args.workers}: must be an integer in [1, 256]")
     tail = args.suite[len("random"):] if args.suite.startswith("random") else ""
     if args.suite != "builtin" and not (args.suite.startswith("random") and tail.isdigit()
                                         and 1 <= int(tail) <= 10_000):
@@ -75,9 +82,12 @@ def run(args) -> int:
             bar.n = done
             bar.refresh()
 
+    from analysis.studies.sweep import dask_client
+
     try:
-        res = benchmark(cfg, names, suite=args.suite, factor=args.factor, seed=args.seed, progress=progress,
-                        nmpc_paths=args.nmpc_paths)
+        with dask_client(args.dask, n_workers=args.workers, processes=True) as client:
+            res = benchmark(cfg, names, suite=args.suite, factor=args.factor, seed=args.seed, progress=progress,
+                            nmpc_paths=args.nmpc_paths, client=client)
     finally:
         if bar is not None:
             bar.close()
