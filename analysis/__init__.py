@@ -28,6 +28,14 @@ def _numba_cache_dir() -> str:
     return os.path.join(base, "bsrvh", "numba", h.hexdigest()[:16])
 
 
+def simulator_compiled() -> bool:
+    """True if numba's disk cache already holds the simulator's recorded loop (a new process loads it in about a
+    second instead of compiling it for 10-20 s)."""
+    import glob
+
+    return bool(glob.glob(os.path.join(os.environ.get("NUMBA_CACHE_DIR", ""), "sim_*", "loop.*.nbi")))
+
+
 if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
     if "numba" in sys.modules:

@@ -35,12 +35,10 @@ def _compile_notice(command: str) -> None:
     Printed once the command's input is valid (:func:`analysis.cli.common.input_valid`), so that bad input still
     gets exactly one line.
     """
-    import glob
-
+    from analysis import simulator_compiled
     from analysis.cli import common
 
-    cache = os.environ.get("NUMBA_CACHE_DIR", "")
-    if command in SIMULATING and not glob.glob(os.path.join(cache, "sim_*", "loop.*.nbi")):
+    if command in SIMULATING and not simulator_compiled():
         common.PENDING_NOTICE = "bsrvh: compiling the simulator, once per install or code change (about 10-20 s) ..."
 
 

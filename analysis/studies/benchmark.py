@@ -254,15 +254,25 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
         raise ConfigError("--controllers: name at least one controller")
     t0 = time.perf_counter()
     run_cfg = cfg.with_overrides(FACTORS[factor][1](cfg))
+    cfgs = {c: _config_for(run_cfg, c) for c in names}
+    compiled = tuple(c for c in names if c != "nmpc")
+    from analysis import simulator_compiled
+
+    warm = []
+    if client is not None and compiled and simulator_compiled():
+        # the workers load the compiled loops and build the laws' tables while this process draws the suite
+        from analysis.config.paths import builtin_path
+
+        straight = builtin_path("straight", cfg.run.path_ds_m)
+        warm = [client.submit(_run_group, cfgs, straight, compiled, workers=[w], pure=False)
+                for w in client.scheduler_info()["workers"]]
     plist, manifest = suite_paths(suite, cfg, seed=seed)
     if paths:
         plist = [p for p in plist if p.name in paths]
         if not plist:
             raise ConfigError(f"--paths {paths}: none of them is in the suite {suite}")
-    cfgs = {c: _config_for(run_cfg, c) for c in names}
     k_nmpc = len(plist) if suite == "builtin" else 10
     k_nmpc = min(len(plist), k_nmpc if nmpc_paths is None else nmpc_paths)
-    compiled = tuple(c for c in names if c != "nmpc")
     groups = [(i, ("nmpc",)) for i in range(k_nmpc) if "nmpc" in names] + [(i, compiled) for i in range(len(plist))
                                                                            if compiled]
     rows: list[dict] = [dict() for _ in plist]
@@ -281,12 +291,13 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
     else:
         from distributed import as_completed
 
-        if compiled:  # compile (or load) in this process first: the workers then hit the disk cache
+        if compiled and not warm:  # compile here once: the workers then load the disk cache
             collect(0, _run_group(cfgs, plist[0], compiled))
             groups.remove((0, compiled))
         futures = {client.submit(_run_group, cfgs, plist[i], g, pure=False): i for i, g in groups}
         for fut in as_completed(futures):
             collect(futures[fut], fut.result())
+        client.gather(warm)  # a failure there is a failure of the run
     out = [dict(name=p.name, results={c: rows[i].get(c) for c in names}) for i, p in enumerate(plist)]
     board = {c: _aggregate([p["results"][c] for p in out]) for c in names}
     res = BenchmarkResult(suite=suite, factor=factor, trailers=cfg.N, controllers=names, paths=out,

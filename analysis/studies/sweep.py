@@ -284,7 +284,7 @@ def dask_client(address: str | None = None, n_workers: int = 2, processes: bool 
         if processes is None:
             processes = not _threadsafe_numba()
         cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
         try:
             with Client(cluster) as client:
                 yield client
