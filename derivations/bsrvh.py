@@ -21,9 +21,10 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import sympy as sp
+
+from .cache import memoised
 
 from .kinematics import ChainKinematics, derive_chain, derive_hitch_step, normal_unit
 
@@ -50,9 +51,8 @@ def xreplace_keep_sat(expr, rule: dict):
     >>> xreplace_keep_sat(e, {y: 2 * x}) == sat(3 * x, -1, 1)
     True
     """
-    if isinstance(expr, sp.MatrixBase):
-        return expr.applyfunc(lambda e: xreplace_keep_sat(e, rule))
-    memo: dict = {}
+    memo: dict = {}  # one memo for all of a matrix's entries: they share sub-expressions (the chain's rates)
+    counts: dict = {}  # node counts for the argument order of Min/Max
 
     def rec(e):
         if e in rule:
@@ -66,13 +66,40 @@ def xreplace_keep_sat(expr, rule: dict):
         if all(a is b for a, b in zip(args, e.args)):
             out = e
         elif isinstance(e, (sp.Min, sp.Max)):
-            out = e.func(*args, evaluate=False)
+            out = _minmax_unevaluated(e.func, args, counts)
         else:
             out = e.func(*args)
         memo[e] = out
         return out
 
+    if isinstance(expr, sp.MatrixBase):
+        return expr.applyfunc(rec)
     return rec(sp.sympify(expr))
+
+
+def _node_count(e, counts: dict) -> float:
+    """sympy's ``_node_count`` (tree nodes, a Float counts 1/2), memoised per node: shared sub-expressions are
+    counted once instead of once per path to them (N = 6: 10 million visits for 80 Min/Max)."""
+    hit = counts.get(e)
+    if hit is None:
+        hit = 0.5 if e.is_Float else 1 + sum(_node_count(a, counts) for a in e.args)
+        counts[e] = hit
+    return hit
+
+
+def _minmax_unevaluated(func, args: list, counts: dict):
+    """``func(*args, evaluate=False)`` with the same result, built in linear time.
+
+    sympy orders an unevaluated ``Min``/``Max``'s arguments with ``ordered``, whose first key is the node count of
+    each argument walked as a tree. When the counts are distinct that order is the counts' order, computed here
+    with a memo; otherwise (ties, repeated or Derivative arguments) sympy builds it.
+    """
+    c = [_node_count(a, counts) for a in args]
+    if len(set(c)) < len(args) or any(isinstance(a, sp.Derivative) for a in args):
+        return func(*args, evaluate=False)
+    obj = sp.Expr.__new__(func, *[a for _, a in sorted(zip(c, args), key=lambda t: t[0])])
+    obj._argset = frozenset(args)
+    return obj
 
 
 def wrap(a: sp.Expr) -> sp.Expr:
@@ -128,7 +155,7 @@ class BSRVHLaw:
         return (*k.state, *ref, k.v0, *k.L, *offs, *self.gains, *self.psi_max[1:], self.delta_max)
 
 
-@lru_cache(maxsize=None)
+@memoised
 def bsrvh_law(N: int, reverse: bool = True, feedforward: bool = False, offsets: bool = False,
               offset_aware: bool = False) -> BSRVHLaw:
     """Build Eqs. (13)-(18) for ``N`` trailers, or the ``bsrvh-ff`` variant with curvature feed-forward.

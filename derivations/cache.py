@@ -34,7 +34,7 @@ from typing import Callable, TypeVar
 
 import sympy as sp
 
-__all__ = ["cache_dir", "disk_cached"]
+__all__ = ["cache_dir", "disk_cached", "memoised"]
 
 T = TypeVar("T")
 
@@ -49,6 +49,28 @@ def cache_dir() -> Path:
         h.update(f.read_bytes())
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "bsrvh" / "sympy" / h.hexdigest()[:16]
+
+
+def memoised(fn: Callable[..., T]) -> Callable[..., T]:
+    """In-process memo of a derivation factory on its bound arguments with defaults applied.
+
+    :func:`functools.lru_cache` keys on the call's spelling, so ``f(6)`` and ``f(6, False)`` were two entries and
+    the N = 6 chain was derived twice in one process (10 s each). The memo is ``wrapper.cache``.
+    """
+    sig = inspect.signature(fn)
+    memo: dict = {}
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        bound = sig.bind(*args, **kwargs)
+        bound.apply_defaults()
+        key = tuple(bound.arguments.items())
+        if key not in memo:
+            memo[key] = fn(*args, **kwargs)
+        return memo[key]
+
+    wrapper.cache = memo
+    return wrapper
 
 
 def _enabled() -> bool:

@@ -55,9 +55,10 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import sympy as sp
+
+from .cache import memoised
 
 from .bsrvh import BSRVHLaw, bsrvh_law, sat, xreplace_keep_sat
 
@@ -179,7 +180,7 @@ class SymbolicClosedLoop:
         return sp.Matrix([*(x[:-1, :] + dt * chain), d_new])
 
 
-@lru_cache(maxsize=None)
+@memoised
 def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False,
                 offsets: bool = False, offset_aware: bool = False, speed_mismatch: bool = False,
                 slip: bool = False) -> SymbolicClosedLoop:

@@ -47,9 +47,10 @@ sqrt(L1**2 + L2**2 + R_N**2)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import sympy as sp
+
+from .cache import memoised
 
 from .bsrvh import bsrvh_law
 from .error_dynamics import error_dynamics
@@ -104,7 +105,7 @@ class SteadyTurn:
         return sub
 
 
-@lru_cache(maxsize=None)
+@memoised
 def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = False,
                 offsets: bool = False) -> SteadyTurn:
     """Closed-form steady turn of the ``N``-trailer chain in direction ``sigma`` (+1 or -1).

@@ -41,6 +41,8 @@ from functools import lru_cache
 
 import sympy as sp
 
+from .cache import memoised
+
 __all__ = ["ChainKinematics", "HitchStep", "derive_chain", "derive_hitch_step", "heading_unit", "normal_unit"]
 
 
@@ -177,7 +179,6 @@ def derive_hitch_step(slip: bool = False) -> HitchStep:
                      w=sp.factor(sp.expand(rate)), l_prev=l_prev, alpha=alpha)
 
 
-@lru_cache(maxsize=None)
 def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKinematics:
     """Derive the chain kinematics for ``N >= 1`` trailers from geometry and no-slip.
 
@@ -205,6 +206,12 @@ def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKine
     """
     if not isinstance(N, int) or N < 1:
         raise ValueError(f"N = {N!r}: the number of trailers must be an integer >= 1")
+    return _derive_chain(N, bool(offsets), bool(slip))
+
+
+@memoised
+def _derive_chain(N: int, offsets: bool, slip: bool) -> ChainKinematics:
+    """:func:`derive_chain` after its argument check, memoised."""
     t = sp.Symbol("t", real=True)
     v0 = sp.Symbol("v0", real=True)
     delta = sp.Symbol("delta", real=True)
@@ -237,7 +244,7 @@ def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKine
     rates_f = [th0_dot]
     vels_f = [vel_rear.dot(heading_unit(th_f[0]))]
     for i in range(1, N + 1):
-        p_dot = pos_f[i].diff(t).subs(th_f[i].diff(t), th_dots[i]).subs(subs_dot)
+        p_dot = pos_f[i].diff(t).xreplace({th_f[i].diff(t): th_dots[i], **subs_dot})  # structural, as subs here
         constraint = sp.expand(p_dot.dot(normal_unit(th_f[i]))  # linear in theta_i'
                                - sp.tan(alpha[i]) * p_dot.dot(heading_unit(th_f[i])))
         coeff = sp.trigsimp(sp.factor(constraint.coeff(th_dots[i])))  # -L_i (sin^2 + cos^2)
@@ -252,17 +259,22 @@ def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKine
     ths = tuple(sp.Symbol(f"theta{i}", real=True) for i in range(N + 1))
     to_sym = {x0_f: x0s, y0_f: y0s, **{th_f[i]: ths[i] for i in range(N + 1)}}
 
-    pythagoras = {sp.cos(th) ** 2: 1 - sp.sin(th) ** 2 for th in ths}
+    cosines = {sp.cos(th) for th in ths}
 
     def plain(e):
-        # Only sin^2 + cos^2 = 1 is applied; the recursive structure is left as derived.
-        return sp.expand(sp.expand(sp.sympify(e).subs(to_sym)).subs(pythagoras))
+        # Only sin^2 + cos^2 = 1 is applied; the recursive structure is left as derived. Both replacements are
+        # structural (xreplace, one pass): the same result as ``subs`` -- which turns cos^(2k) into
+        # (1 - sin^2)^k and leaves odd powers -- at a fraction of its cost (N = 5: 30 s -> see docs/performance.md).
+        e = sp.expand(sp.sympify(e).xreplace(to_sym))
+        even = {q: (1 - sp.sin(q.base.args[0]) ** 2) ** (q.exp // 2) for q in e.atoms(sp.Pow)
+                if q.base in cosines and q.exp.is_Integer and q.exp % 2 == 0}
+        return sp.expand(e.xreplace(even))
 
     rates = tuple(plain(r) for r in rates_f)
     vels = tuple(plain(v) for v in vels_f)
     positions = tuple(sp.Matrix([plain(c) for c in p]) for p in pos_f)
     psi = tuple(ths[i - 1] - ths[i] for i in range(1, N + 1))
-    rhs = sp.Matrix([vel_rear[0].subs(to_sym), vel_rear[1].subs(to_sym), *rates])
+    rhs = sp.Matrix([vel_rear[0].xreplace(to_sym), vel_rear[1].xreplace(to_sym), *rates])
     return ChainKinematics(
         N=N,
         x0=x0s,

@@ -12,6 +12,9 @@ from analysis.model.agreement import law_agreement, random_law_inputs, step_agre
 from analysis.model.kernel import wrap
 
 TOL = 1e-12  # absolute for |value| <= 1, relative above (see AgreementReport)
+#: For N >= 5: the lambdified reference is the chain's expanded sum of products (hundreds of terms per rate at
+#: N = 6), whose rounding grows with N; the worst of 300 states at N = 6 was 1.6e-12 (z_5).
+TOL_LONG_CHAIN = 1e-10
 
 
 @pytest.mark.slow
@@ -43,6 +46,15 @@ def _paper_only(g, st, pos, vel, xr, yr, thr, kr, *rest):
     g = g.copy()
     g[gains_end(2)] = 0.0  # the law flag ff
     return bsrvh_law(g, st, pos, vel, xr, yr, thr, kr, *rest)
+
+
+@pytest.mark.slow
+def test_kernel_agrees_with_derivation_for_six_trailers():
+    """The numba law and Euler step against the N = 6 derivation (derived in ~15 s since #20's symbolic speed-up)."""
+    law = law_agreement(6, n_states=300, seed=6006)
+    step = step_agreement(6, n_states=300, seed=6007)
+    assert law.max_abs_diff < TOL_LONG_CHAIN, law.per_quantity
+    assert step.max_abs_diff < TOL, step.per_quantity
 
 
 @pytest.mark.parametrize("N", [1, 2, 3, 4])

@@ -67,3 +67,30 @@ def test_no_slip_holds_for_every_axle():
 def test_rejects_bad_N():
     with pytest.raises(ValueError, match="N = 0"):
         derive_chain(0)
+
+
+def test_one_memo_entry_per_model():
+    """derive_chain(2), derive_chain(2, False) and derive_chain(2, offsets=False, slip=False) are one derivation
+    (lru_cache keyed on the spelling derived the N = 6 chain twice per process)."""
+    assert derive_chain(2) is derive_chain(2, False) is derive_chain(2, offsets=False, slip=False)
+    assert derive_chain(2, True) is not derive_chain(2)
+
+
+def test_fast_unevaluated_minmax_is_sympys():
+    """Every Min/Max of the saturated N = 2 closed loop, rebuilt by the linear-time constructor from its arguments in
+    reverse order, has sympy's argument order (the unevaluated constructor sorts them); ties fall back to sympy."""
+    from derivations.bsrvh import _minmax_unevaluated
+    from derivations.closed_loop import closed_loop
+
+    c = closed_loop(2, feedforward=True)
+    nodes = {n for e in [*c.f_sat, *c.ratios] for n in sp.preorder_traversal(e) if isinstance(n, (sp.Min, sp.Max))}
+    assert len(nodes) >= 6  # the N = 2 loop: Eq. (17) per trailer, the steering, the ratios
+    for n in nodes:
+        args = list(n.args[::-1])
+        fast = _minmax_unevaluated(n.func, args, {})
+        assert fast.args == n.func(*args, evaluate=False).args == n.args
+    x, y = sp.symbols("x y")
+    assert _minmax_unevaluated(sp.Max, [y, x], {}).args == sp.Max(y, x, evaluate=False).args  # a tie: sympy's
+    # the check can fail: the arguments left in the given (reversed) order are not sympy's order
+    n = max(nodes, key=lambda m: len(m.args))
+    assert sp.Expr.__new__(n.func, *n.args[::-1]).args != n.args
