@@ -3,6 +3,11 @@
 Run ``.venv/bin/python benchmarks/bench.py [--json] [--quick] [--sim]``. Targets on the 2-core machine
 (issue #5): single run <= 1 us/step; batch >= 1e7 initial-state-steps/s; ``bsrvh reproduce``
 <= 5 s wall including start-up.
+
+``--symbolic [--max-n 8] [--repeat 3]``: the cold symbolic N-scaling table (issue #20): for each N a fresh
+process with empty sympy caches derives the chain, the law and the saturated closed loop
+(:func:`derivations.closed_loop.closed_loop`), and reports wall and CPU time per stage. Runs are interleaved
+(N = 1..max, then again) and the medians reported; N >= 7 runs once (minutes each).
 """
 
 from __future__ import annotations
@@ -101,7 +106,60 @@ def cli_wall(args: list[str], repeat: int = 3, cold: bool = False) -> dict:
     return dict(name=name, wall_s=min(walls), peak_rss_mib=rss)
 
 
+_SYMBOLIC_CHILD = """
+import json, os, sys, time
+os.environ["BSRVH_SYMPY_CACHE"] = "0"
+N = int(sys.argv[1])
+out = {}
+w, c = time.perf_counter(), time.process_time()
+import sympy  # noqa: F401  (start-up counted apart)
+out["import"] = (time.perf_counter() - w, time.process_time() - c)
+from derivations.kinematics import derive_chain
+from derivations.bsrvh import bsrvh_law
+from derivations.closed_loop import closed_loop
+for name, fn in (("chain", derive_chain), ("law", bsrvh_law), ("closed_loop", closed_loop)):
+    w, c = time.perf_counter(), time.process_time()
+    fn(N)
+    out[name] = (time.perf_counter() - w, time.process_time() - c)
+print(json.dumps(out))
+"""
+
+
+def symbolic_scaling(max_n: int = 8, repeat: int = 3, timeout_s: float = 900.0) -> list[dict]:
+    """Cold derivation time per N (module docstring): rows with per-stage and total wall/CPU medians, s."""
+    runs: dict = {n: [] for n in range(1, max_n + 1)}
+    for r in range(repeat):
+        for n in runs:
+            if n >= 7 and r > 0:
+                continue
+            with tempfile.TemporaryDirectory(prefix="bsrvh_bench_sym_") as tmp:
+                env = dict(os.environ, XDG_CACHE_HOME=tmp, BSRVH_SYMPY_CACHE="0")
+                try:
+                    p = subprocess.run([sys.executable, "-c", _SYMBOLIC_CHILD, str(n)], capture_output=True, text=True,
+                                       env=env, timeout=timeout_s, cwd=os.path.dirname(os.path.dirname(
+                                           os.path.abspath(__file__))))
+                except subprocess.TimeoutExpired:
+                    runs[n].append(None)
+                    continue
+            runs[n].append(json.loads(p.stdout.strip().splitlines()[-1]) if p.returncode == 0 else None)
+    rows = []
+    for n, rs in runs.items():
+        ok = [r for r in rs if r is not None]
+        if not ok:
+            rows.append(dict(name=f"cold symbolic closed loop, N = {n}", wall_s=None, note=f"timeout {timeout_s:g} s"))
+            continue
+        med = {k: [float(np.median([r[k][i] for r in ok])) for i in (0, 1)] for k in ok[0]}
+        total = [sum(med[k][i] for k in ("chain", "law", "closed_loop")) for i in (0, 1)]
+        rows.append(dict(name=f"cold symbolic closed loop, N = {n}", wall_s=total[0], cpu_s=total[1], runs=len(ok),
+                         stages={k: dict(wall_s=v[0], cpu_s=v[1]) for k, v in med.items()}))
+    return rows
+
+
 def _figure(row: dict) -> str:
+    if "stages" in row:
+        st = row["stages"]
+        return (f"{row['wall_s']:.1f} s ({row['cpu_s']:.1f} CPU; chain {st['chain']['cpu_s']:.1f}, law "
+                f"{st['law']['cpu_s']:.1f}, loop {st['closed_loop']['cpu_s']:.1f}; n={row['runs']})")
     if "ns_per_step" in row:
         return f"{row['ns_per_step']:.0f} ns/step (median {row['ns_per_step_median']:.0f})"
     if "state_steps_per_s" in row:
@@ -122,8 +180,16 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="1,000 batch states instead of 10,000; no cold-cache run")
     ap.add_argument("--sim", action="store_true",
                     help="simulator rows only (no CLI children): for interleaved before/after comparisons")
+    ap.add_argument("--symbolic", action="store_true", help="the cold symbolic N-scaling table only (issue #20)")
+    ap.add_argument("--max-n", type=int, default=8, help="largest N of --symbolic (default 8)")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved repeats of --symbolic for N <= 6 (default 3)")
     a = ap.parse_args()
     load = os.getloadavg()[0]
+    if a.symbolic:
+        targets = {4: "<= 10 s", 6: "<= 30 s", 8: "<= 120 s"}
+        rows = [dict(r, target=targets.get(int(r["name"].rsplit(" ", 1)[1]), "-"))
+                for r in symbolic_scaling(a.max_n, a.repeat)]
+        return _print(rows, a.json, load)
     rows = [dict(single_run_ns_per_step(), target="<= 1000 ns"),
             dict(batch_throughput(1_000 if a.quick else 10_000), target=">= 1e7 steps/s")]
     if not a.sim:
@@ -135,15 +201,20 @@ def main() -> int:
         rows.append(dict(cli_wall(["reproduce"], repeat=1, cold=True), target="(first run ever)"))
     rows.append(dict(name="peak memory of this process", target="-",
                      peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
-    machine = dict(name="machine", cpus=os.cpu_count(), load_avg_1min_at_start=load)
-    if a.json:
+    return _print(rows, a.json, load)
+
+
+def _print(rows: list[dict], as_json: bool, load: float) -> int:
+    machine = dict(name="machine", cpus=os.cpu_count(), load_avg_1min_at_start=load,
+                   load_avg_1min_at_end=os.getloadavg()[0])
+    if as_json:
         print(json.dumps([*rows, machine], indent=2))
         return 0
     print(f"{'benchmark':<62}{'figure':>46}{'target':>18}")
     for row in rows:
         print(f"{row['name']:<62}{_figure(row):>46}{row['target']:>18}")
-    print(f"{machine['cpus']} CPUs, 1-min load average {load:.2f} at start (figures are the best of repeats; the "
-          "medians show how noisy the machine was)")
+    print(f"{machine['cpus']} CPUs, 1-min load average {load:.2f} at start, {machine['load_avg_1min_at_end']:.2f} at "
+          "end (simulator figures are the best of repeats, the medians show the noise; symbolic rows are medians)")
     return 0
 
 

@@ -1,5 +1,5 @@
 """Fuzz of the long-running commands' input checks: report, tune (both objectives), validate, check, reproduce,
-robustness, bifurcation and benchmark.
+robustness, bifurcation, benchmark and warmup.
 
 These commands take minutes once their input is accepted, so the computation itself is replaced by a stub that
 raises :class:`Reached`: an example passes if ``main`` returns 0, 1 or 2 (2 with exactly one ``bsrvh: error:``
@@ -34,7 +34,7 @@ STUBS = ["analysis.report.build.build_report", "analysis.studies.tune.tune_on_cl
          "analysis.studies.check.run_checks", "analysis.studies.reproduce.reproduce_table2",
          "analysis.studies.robustness_study.robustness_study", "analysis.studies.sweep.dask_client",
          "analysis.nonlinear.bifurcation.bifurcation_study", "analysis.studies.benchmark.benchmark",
-         "analysis.studies.benchmark.suite_paths"]
+         "analysis.studies.benchmark.suite_paths", "analysis.sim.warmup.warmup"]
 
 OPTIONS = {
     "report": ["--config", "--out", "--serial", "--no-progress"],
@@ -47,6 +47,7 @@ OPTIONS = {
                     "--no-map"],
     "benchmark": ["--suite", "--controllers", "--trailers", "--config", "--factor", "--seed", "--json", "--figures",
                   "--export", "--no-progress", "--dask", "--workers"],
+    "warmup": ["--trailers", "--config", "--json"],
     "robustness": ["--factor", "--controller", "--runs", "--seed", "--figures", "--workers", "--trailers",
                    "--config", "--json", "--no-curves"],
 }
@@ -93,7 +94,7 @@ def test_the_stub_is_reached_on_valid_input(stubbed):
     """The check can fail the other way too: a valid command must get as far as its computation."""
     for argv in (["report", "--out", "r", "--no-progress"], ["tune", "--budget", "4"], ["validate"], ["check"],
                  ["robustness", "--factor", "delay"], ["bifurcation", "--param", "K_head", "--range", "0.3", "1.5"],
-                 ["benchmark", "--suite", "builtin"]):
+                 ["benchmark", "--suite", "builtin"], ["warmup"]):
         with pytest.raises(Reached):
             main(argv)
     assert os.path.isdir("r")

@@ -26,7 +26,7 @@ __all__ = ["main"]
 
 #: Subcommands that run the compiled simulator (the first run after an install or a code change compiles it).
 SIMULATING = {"simulate", "reproduce", "check", "tune", "roa", "report", "validate", "robustness", "bifurcation",
-              "benchmark"}
+              "benchmark", "warmup"}
 
 
 def _compile_notice(command: str) -> None:
@@ -44,7 +44,7 @@ def _compile_notice(command: str) -> None:
 
 #: Registered subcommands (module names in analysis/commands).
 COMMANDS = ["simulate", "path", "reproduce", "check", "tune", "roa", "validate", "report", "linearize", "robustness",
-            "bifurcation", "benchmark", "config"]
+            "bifurcation", "benchmark", "warmup", "config"]
 
 
 class _Parser(argparse.ArgumentParser):
