@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .cache import memoised
+from .cache import disk_cached, memoised
 
 from .bsrvh import bsrvh_law
 from .error_dynamics import error_dynamics
@@ -106,6 +106,7 @@ class SteadyTurn:
 
 
 @memoised
+@disk_cached
 def steady_turn(N: int, sigma: int, reverse: bool = True, feedforward: bool = False,
                 offsets: bool = False) -> SteadyTurn:
     """Closed-form steady turn of the ``N``-trailer chain in direction ``sigma`` (+1 or -1).

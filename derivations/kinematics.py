@@ -43,7 +43,7 @@ import sympy as sp
 
 from .cache import memoised
 
-__all__ = ["ChainKinematics", "HitchStep", "derive_chain", "derive_hitch_step", "heading_unit", "normal_unit"]
+__all__ = ["ChainKinematics", "HitchStep", "chain_symbols", "derive_chain", "derive_hitch_step", "heading_unit", "normal_unit"]
 
 
 def heading_unit(theta: sp.Expr) -> sp.Matrix:
@@ -179,6 +179,12 @@ def derive_hitch_step(slip: bool = False) -> HitchStep:
                      w=sp.factor(sp.expand(rate)), l_prev=l_prev, alpha=alpha)
 
 
+def chain_symbols(N: int) -> tuple[sp.Symbol, tuple[sp.Symbol, ...]]:
+    """``(v0, (L0, ..., LN))``: the speed (m/s) and lengths (m) symbols of every derivation, for code that needs
+    them without deriving the chain (a lambdified cached result)."""
+    return sp.Symbol("v0", real=True), tuple(sp.Symbol(f"L{i}", positive=True) for i in range(N + 1))
+
+
 def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKinematics:
     """Derive the chain kinematics for ``N >= 1`` trailers from geometry and no-slip.
 
@@ -213,9 +219,8 @@ def derive_chain(N: int, offsets: bool = False, slip: bool = False) -> ChainKine
 def _derive_chain(N: int, offsets: bool, slip: bool) -> ChainKinematics:
     """:func:`derive_chain` after its argument check, memoised."""
     t = sp.Symbol("t", real=True)
-    v0 = sp.Symbol("v0", real=True)
+    v0, L = chain_symbols(N)
     delta = sp.Symbol("delta", real=True)
-    L = tuple(sp.Symbol(f"L{i}", positive=True) for i in range(N + 1))
     a = (sp.Integer(0), *((sp.Symbol(f"a{i}", real=True) if offsets else sp.Integer(0)) for i in range(1, N + 1)))
     alpha = tuple(sp.Symbol(f"alpha{i}", real=True) if slip else sp.Integer(0) for i in range(N + 1))
     th_f = [sp.Function(f"theta{i}", real=True)(t) for i in range(N + 1)]

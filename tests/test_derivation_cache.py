@@ -85,3 +85,23 @@ def test_cache_directory_depends_on_the_sources(tmp_cache, monkeypatch):
     monkeypatch.setattr(cache.Path, "read_bytes", edited)
     cache.cache_dir.cache_clear()
     assert cache.cache_dir() != before
+
+
+@pytest.mark.parametrize("N, sigma", [(2, 1), (3, -1)])
+def test_cached_steady_turn_equals_a_fresh_derivation(tmp_cache, N, sigma):
+    """steady_turn is on disk (the feasibility checker's flat map loaded it by deriving the law, 4-7 s per
+    process); the entry read back is the fresh derivation, field by field, including its symbols."""
+    from derivations.equilibria import steady_turn
+    from derivations.kinematics import chain_symbols, derive_chain
+
+    fresh = steady_turn.uncached(N, sigma, feedforward=True)
+    cached = cache.disk_cached(steady_turn.uncached)
+    cached(N, sigma, feedforward=True)
+    path = cache.cache_dir() / f"steady_turn-N={N}-sigma={sigma}-reverse=True-feedforward=True-offsets=False.pkl"
+    assert path.exists()
+    loaded = cached(N, sigma, True, True)
+    for f in ("R", "psi", "delta", "omega", "u_N", "e_y", "e_h", "path_radius", "kappa", "dpath_dRN"):
+        assert getattr(loaded, f) == getattr(fresh, f), f
+    v0, L = chain_symbols(N)
+    kin = derive_chain(N)
+    assert (v0, L) == (kin.v0, kin.L) and loaded.u_N.free_symbols >= {v0, L[1]} and L[0] in loaded.delta.free_symbols

@@ -251,15 +251,14 @@ def _steady_turn(N: int, reverse: bool):
     u_N / |v0|)``."""
     import sympy as sp
 
-    from derivations.bsrvh import bsrvh_law
     from derivations.equilibria import steady_turn
+    from derivations.kinematics import chain_symbols
 
-    kin = bsrvh_law(N, reverse, True).kin  # the symbols of the steady turn
+    v0, L = chain_symbols(N)  # the steady turn's symbols, without deriving the law (steady_turn is on disk)
     out = {}
     for sigma in (1, -1):
         st = steady_turn(N, sigma, reverse, feedforward=True)
-        out[sigma] = sp.lambdify((st.R_N, *kin.L), [list(st.psi[1:]), st.delta, st.u_N.subs(kin.v0, 1)],
-                                 modules="numpy")
+        out[sigma] = sp.lambdify((st.R_N, *L), [list(st.psi[1:]), st.delta, st.u_N.subs(v0, 1)], modules="numpy")
     return out
 
 
