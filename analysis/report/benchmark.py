@@ -6,7 +6,7 @@ configured N in (2, 3), without a disturbance (``bsrvh benchmark --factor`` appl
 
 from __future__ import annotations
 
-from analysis.report.context import Context, Section, omitted
+from analysis.report.context import Context, Section, omitted, length_text
 
 __all__ = ["REPORT_CONTROLLERS", "benchmark_section"]
 
@@ -16,10 +16,6 @@ REPORT_CONTROLLERS = ("bsrvh", "bsrvh-ff", "curv", "dse", "lqr")
 
 def _pct(x) -> str:
     return f"{100 * x:.0f} %"
-
-
-def _mm(x) -> str:
-    return "-" if x is None else f"{1e3 * x:.3g}"
 
 
 def benchmark_section(ctx: Context) -> Section:
@@ -46,7 +42,7 @@ def benchmark_section(ctx: Context) -> Section:
             rows = []
             for c, b in sorted(res.leaderboard.items(), key=lambda kv: (-kv[1]["success_rate"],
                                                                          kv[1]["rmse_median_m"] or 1e9)):
-                rows.append([c, _pct(b["success_rate"]), _mm(b["rmse_median_m"]), _mm(b["rmse_p95_m"]),
+                rows.append([c, _pct(b["success_rate"]), length_text(b["rmse_median_m"]), length_text(b["rmse_p95_m"]),
                              f"{b['psi_max_p95_deg']:.1f}", f"{b['effort']:.3g}", _pct(b["rate_limited_share"]),
                              f"{b['us_per_step']:.2f}"])
             sec.table(["controller", "completed", "RMSE_y median [mm]", "RMSE_y p95 [mm]", "|psi|max p95 [deg]",

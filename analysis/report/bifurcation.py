@@ -9,7 +9,7 @@ docs/bifurcation.md tabulates them.
 from __future__ import annotations
 
 from analysis.config.methods import BifurcationSettings
-from analysis.report.context import Context, Section, omitted
+from analysis.report.context import Context, Section, omitted, length_text
 
 __all__ = ["RANGES", "REPORT_SETTINGS", "bifurcation_section"]
 
@@ -17,10 +17,6 @@ __all__ = ["RANGES", "REPORT_SETTINGS", "bifurcation_section"]
 RANGES = {"bsrvh": (0.3, 1.5), "bsrvh-ff-robust": (0.02, 0.6)}
 #: Fewer parameter values than the CLI's default.
 REPORT_SETTINGS = BifurcationSettings(points=21, map_grid=31)
-
-
-def _mm(x) -> str:
-    return "-" if x is None else f"{1e3 * x:.3g} mm"
 
 
 def bifurcation_section(ctx: Context) -> Section:
@@ -52,13 +48,14 @@ def bifurcation_section(ctx: Context) -> Section:
                          for h in res.hopf_points if h.l1 is not None) or "none in range"
         o, e, df, b = res.nominal_orbit, res.euler_orbit, res.describing_function, res.boundary
         fold = b.get("cycle_fold")
+        mm = lambda x: length_text(x, unit=True)  # noqa: E731
         rows.append([label, f"{res.nominal:.4g}", hopf, "-" if fold is None else f"{fold['param_value']:.5g}",
-                     "-" if o is None else f"{_mm(o.amplitude(0))}, T {o.period_s:.3g} s, max |mu| "
+                     "-" if o is None else f"{mm(o.amplitude(0))}, T {o.period_s:.3g} s, max |mu| "
                                            f"{max(abs(o.multipliers)):.3g}",
-                     "-" if e is None else f"{_mm(e.amplitude(0))}, T {e.period_s:.3g} s, max |mu| "
+                     "-" if e is None else f"{mm(e.amplitude(0))}, T {e.period_s:.3g} s, max |mu| "
                                            f"{max(abs(e.multipliers)):.3g}",
-                     "-" if df is None else f"{_mm(df.amplitude_e_y_m)}, w {df.omega_rad_s:.3g} rad/s",
-                     f"{_mm(b.get('simulated_basin_e_y_m'))} / {_mm(b.get('ct_basin_e_y_m'))}",
+                     "-" if df is None else f"{mm(df.amplitude_e_y_m)}, w {df.omega_rad_s:.3g} rad/s",
+                     f"{mm(b.get('simulated_basin_e_y_m'))} / {mm(b.get('ct_basin_e_y_m'))}",
                      "/".join("yes" if t.get("bounds_basin") else "no" for t in (b, b.get("euler_map", {})))])
         figures.append((ctx.fig(res.plot(), f"bifurcation_K_head_{label}.png"),
                         f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of "

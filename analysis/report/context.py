@@ -148,6 +148,22 @@ def fmt(x: Any, digits: int = 4) -> str:
     return str(x)
 
 
+def length_text(x_m: float | None, unit: bool = False) -> str:
+    """A length given in m, for tables: ``-`` for None or non-finite; otherwise millimetres to 3 significant
+    figures (whole millimetres from 1 m up). ``unit=True`` appends the unit and switches to metres from 1 m up.
+
+    Examples
+    --------
+    >>> length_text(0.000934), length_text(1.7283), length_text(0.0225, unit=True), length_text(1.7283, unit=True)
+    ('0.934', '1728', '22.5 mm', '1.73 m')
+    """
+    if x_m is None or not math.isfinite(x_m):
+        return "-"
+    if unit:
+        return f"{x_m:.3g} m" if abs(x_m) >= 1.0 else f"{1e3 * x_m:.3g} mm"
+    return f"{1e3 * x_m:.3g}" if abs(x_m) < 1.0 else f"{1e3 * x_m:.0f}"
+
+
 def interval_text(lo: float | None, hi: float | None, digits: int = 4) -> str:
     """A loop-gain interval ``lo … hi``; an open end (``None``) shows as beyond the scanned range."""
     k_min, k_max = GAIN_SCAN

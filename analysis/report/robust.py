@@ -10,14 +10,13 @@ and the runs on the curved paths, drawn as the Figs. 3-7 counterparts.
 
 from __future__ import annotations
 
-import math
 import os
 from types import SimpleNamespace
 
 from analysis.config.params import Config, load_config
 from analysis.data import pareto_front_data, robust_config_path
 from analysis.model.controllers import law_of
-from analysis.report.context import Context, Section, fmt, omitted
+from analysis.report.context import Context, Section, fmt, omitted, length_text
 
 __all__ = ["robust_section"]
 
@@ -63,12 +62,6 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
     return out
 
 
-def _mm(x: float) -> str:
-    if x is None or not math.isfinite(x):
-        return "-"
-    return f"{x * 1e3:.3g}" if abs(x) < 1.0 else f"{x * 1e3:.0f}"
-
-
 def robust_section(ctx: Context) -> Section:
     """The robust variant: the front, the chosen points against the paper's gains, stress cases, figures."""
     from analysis.studies.figures import write_reproduction_figures
@@ -110,9 +103,9 @@ def robust_section(ctx: Context) -> Section:
         rows = []
         for d in designs:
             acc = accuracy(d["rmse_y_m"], n)
-            rows.append([d["label"], fmt(acc, 3), " / ".join(_mm(d["rmse_y_m"][p]) for p in CURVED),
+            rows.append([d["label"], fmt(acc, 3), " / ".join(length_text(d["rmse_y_m"][p]) for p in CURVED),
                          fmt(d["zeta_min"], 3), fmt(d["delay_margin_s"], 3), fmt(d["gain_margin"], 3),
-                         _mm(d["basin_e_y_m"]), f"{_mm(d['proof']['e_y_m'])} ({d['proof']['grade']})",
+                         length_text(d["basin_e_y_m"]), f"{length_text(d['proof']['e_y_m'])} ({d['proof']['grade']})",
                          fmt(d["kappa_preview_m"], 3), d["reference_rule"]])
         g = robust.bsrvh
         sec.table(["design", "accuracy", "RMSE_y [mm] S / circle / 8", "zeta_min", "delay margin [s]",
@@ -128,7 +121,7 @@ def robust_section(ctx: Context) -> Section:
             row = [case["case"]]
             for d in designs:
                 c = d["stress"][k]
-                row.append(f"{c['status']}, {c['completion_pct']:.1f} %, {_mm(c['rmse_y_m'])} mm, "
+                row.append(f"{c['status']}, {c['completion_pct']:.1f} %, {length_text(c['rmse_y_m'])} mm, "
                            f"{max(c['psi_max_deg']):.1f} deg")
             stress_rows.append(row)
         sec.table(["case", *[f"{d['label']}: status, completion, RMSE_y, max |psi|" for d in designs]],

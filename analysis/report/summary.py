@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 
-from analysis.report.context import Context, Section, fmt
+from analysis.report.context import Context, Section, fmt, length_text
 
 __all__ = ["summary_section"]
 
@@ -18,16 +18,10 @@ __all__ = ["summary_section"]
 VERDICTS = ("holds", "partly", "does not hold")
 
 
-def _mm(x) -> str:
-    if x is None or not math.isfinite(x):
-        return "-"
-    return f"{x:.3g} m" if abs(x) >= 1.0 else f"{1e3 * x:.3g} mm"
-
-
 def _proved(proof: dict) -> str:
     grade = proof.get("grade", "-")
     e_y = proof.get("e_y_m")
-    return f"{_mm(e_y)} ({grade})" if e_y else f"none proved in the report's budget ({grade})"
+    return f"{length_text(e_y, unit=True)} ({grade})" if e_y else f"none proved in the report's budget ({grade})"
 
 
 def _margin(x, unit: str = "") -> str:
@@ -79,7 +73,7 @@ def summary_section(ctx: Context, findings: Section) -> Section:
                              f"{d['slowest_decay_1_s']:.3g}", _margin(d["gain_margin"]),
                              _margin(d["phase_margin_deg"], "°") if d["hurwitz"] else "-",
                              _margin(d["delay_margin_s"], " s") if d["hurwitz"] else "-",
-                             _mm(d["basin_e_y_m"]), _proved(proof)])
+                             length_text(d["basin_e_y_m"], unit=True), _proved(proof)])
     if key_rows:
         sec.table(["N", "design", "Hurwitz", "ζ min", "slowest decay [1/s]", "GM (lower, < 1)", "PM", "DM",
                    "basin e_y (sampled)", "e_y of the proved set (grade)"], key_rows,
