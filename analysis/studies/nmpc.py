@@ -39,7 +39,7 @@ __all__ = ["BUDGET_S", "HORIZON", "NMPC", "SOLVE_EVERY", "STEP_S", "run_nmpc"]
 HORIZON, STEP_S, SOLVE_EVERY, BUDGET_S = 25, 0.2, 5, 0.5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _seed_numba(seed: int) -> None:
     """Seed numba's generator (the one :func:`analysis.sim.loop.measure` draws from)."""
     np.random.seed(seed)
