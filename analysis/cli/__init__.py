@@ -117,13 +117,27 @@ def _run(argv: Sequence[str] | None) -> int:
         return 2
     except SystemExit as exc:  # --help, --version
         return int(exc.code or 0)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
         from analysis import interrupt
 
+        if isinstance(exc, SystemError) and not (interrupt.interrupted() or _caused_by_interrupt(exc)):
+            raise
+        # SystemError: Ctrl-C while numba compiled or dispatched ("returned a result with an exception set")
         interrupt.stop()
         _close_progress_bars()  # the message starts its own line, not the end of a half-drawn bar
         print("bsrvh: interrupted", file=sys.stderr)
         return 130
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """True if a KeyboardInterrupt is in ``exc``'s chain of causes and contexts."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _close_progress_bars() -> None:

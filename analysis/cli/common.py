@@ -64,12 +64,16 @@ def input_valid() -> None:
     PENDING_NOTICE = None
 
 
-def load_cfg(args: argparse.Namespace):
-    """The configuration of ``--config`` and ``--trailers``, with the law of ``--controller`` when given."""
+def load_cfg(args: argparse.Namespace, valid: bool = True):
+    """The configuration of ``--config`` and ``--trailers``, with the law of ``--controller`` when given.
+
+    ``valid=False``: the command checks more input after this (a path file), and calls :func:`input_valid` itself.
+    """
     from analysis.config.params import load_config
 
     cfg = apply_law(load_config(args.config, getattr(args, "trailers", None)), getattr(args, "controller", None))
-    input_valid()
+    if valid:
+        input_valid()
     return cfg
 
 

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from analysis.cli.common import add_config_args, emit_json, load_cfg, prepare_figure_file
+from analysis.cli.common import input_valid, add_config_args, emit_json, load_cfg, prepare_figure_file
 from analysis.outputs import prepare_series_file, write_series
 
 
@@ -27,8 +27,9 @@ def run(args) -> int:
 
     prepare_figure_file(args.plot)  # before the run, not after
     prepare_series_file(args.out)
-    cfg = load_cfg(args)
-    path = resolve_path(args.path, cfg.run.path_ds_m)
+    cfg = load_cfg(args, valid=False)
+    path = resolve_path(args.path, cfg.run.path_ds_m)  # a bad path file is one line, before the compile notice
+    input_valid()
     res = simulate(cfg, path, args.controller or "bsrvh")  # an infeasible path warns in one line (cli.main)
     if args.plot is not None:
         res.plot(args.plot)
