@@ -37,7 +37,7 @@ import sys
 import threading
 from typing import Iterator
 
-__all__ = ["deferred", "guard", "interrupted", "stop"]
+__all__ = ["deferred", "forget_unhandled", "guard", "interrupted", "stop"]
 
 #: Seconds between re-deliveries of a swallowed interrupt.
 REPEAT_S = 0.25
@@ -46,6 +46,11 @@ MAX_REPEATS = 240
 
 _state = {"pending": False, "stopped": False, "deferred": 0}
 _wake = threading.Event()
+#: Held while the re-delivery thread checks ``stopped`` and calls ``interrupt_main``, and by :func:`stop`: once
+#: :func:`stop` has returned no re-delivery can start, so none reaches Python's own handler after :func:`guard`
+#: has restored it (that race killed the process with SIGINT, exit -2, after the one line was printed).
+_lock = threading.Lock()
+_threads: list[threading.Thread] = []
 
 
 def interrupted() -> bool:
@@ -55,15 +60,46 @@ def interrupted() -> bool:
 
 def stop() -> None:
     """The interrupt has been handled: deliver no more (call first in the ``except KeyboardInterrupt`` clause)."""
-    _state["stopped"] = True
-    _wake.set()
+    with _lock:
+        _state["stopped"] = True
+        _wake.set()
+
+
+def forget_unhandled() -> bool:
+    """Clear CPython's record of an unhandled KeyboardInterrupt once the CLI has handled it; True if one was set.
+
+    CPython sets a process-wide flag whenever a KeyboardInterrupt leaves code run through ``PyRun_String`` (which
+    extension modules call while they are imported), and at exit it then kills itself with SIGINT instead of
+    returning the exit status, even though the interrupt was caught and handled further up. Measured on
+    ``bsrvh roa`` interrupted 1.5 s in, during the imports: "bsrvh: interrupted" and then death by SIGINT (status
+    -2 instead of 130) in about 1 run in 15, ``strace`` showing ``kill(self, SIGINT)`` after finalisation. The
+    flag is the C global ``_Py_UnhandledKeyboardInterrupt`` up to Python 3.11; where it is not found (3.12 moved
+    it into the runtime state) this does nothing.
+
+    Examples
+    --------
+    >>> forget_unhandled()
+    False
+    """
+    import ctypes
+
+    try:
+        flag = ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt")
+    except (AttributeError, ValueError):  # not exported by this interpreter
+        return False
+    was_set = bool(flag.value)
+    flag.value = 0
+    return was_set
 
 
 def _repeat() -> None:
     for _ in range(MAX_REPEATS):
-        if _wake.wait(REPEAT_S) or _state["stopped"]:
+        if _wake.wait(REPEAT_S):
             return
-        _thread.interrupt_main(signal.SIGINT)
+        with _lock:
+            if _state["stopped"]:
+                return
+            _thread.interrupt_main(signal.SIGINT)
 
 
 def _handler(signum, frame) -> None:  # noqa: ARG001 - the signal-handler signature
@@ -71,7 +107,9 @@ def _handler(signum, frame) -> None:  # noqa: ARG001 - the signal-handler signat
         return
     if not _state["pending"]:
         _state["pending"] = True
-        threading.Thread(target=_repeat, name="bsrvh-interrupt", daemon=True).start()
+        thread = threading.Thread(target=_repeat, name="bsrvh-interrupt", daemon=True)
+        _threads.append(thread)
+        thread.start()
     if not _state["deferred"]:
         raise KeyboardInterrupt
 
@@ -120,6 +158,10 @@ def guard() -> Iterator[None]:
         yield
     finally:
         stop()
+        while _threads:
+            _threads.pop().join(timeout=2 * REPEAT_S)
         if install:
+            # signal.signal runs a pending (already re-delivered) interrupt through _handler first, which
+            # drops it because the guard has stopped
             signal.signal(signal.SIGINT, previous)
             sys.unraisablehook = hook

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -39,6 +40,36 @@ def test_closed_pipe_is_silent():
     p.stdout.close()
     err = p.stderr.read().decode()
     assert p.wait(timeout=120) == 141 and err == ""
+
+
+_PYRUN_KI = """
+import ctypes, sys
+run = ctypes.pythonapi.PyRun_String  # what an extension module does while it is imported
+run.restype, run.argtypes = ctypes.py_object, [ctypes.c_char_p, ctypes.c_int, ctypes.py_object, ctypes.py_object]
+try:
+    run(b"raise KeyboardInterrupt", 257, {}, {})  # 257: Py_file_input
+except KeyboardInterrupt:
+    pass  # handled, as the CLI handles it
+if sys.argv[1:] == ["forget"]:
+    from analysis import interrupt
+    interrupt.forget_unhandled()
+sys.exit(130)
+"""
+
+
+@pytest.mark.parametrize(("forget", "expected"), [(False, -signal.SIGINT), (True, 130)])
+def test_handled_interrupt_exits_130_under_python_m(tmp_path, forget, expected):
+    """A KeyboardInterrupt that passed through ``PyRun_String`` and was then caught.
+
+    CPython remembers it, and a ``python -m`` run then dies by SIGINT (-2) whatever exit status it returns: this is
+    the unforgotten case, the failure CI saw once in 15 interrupts during the imports. ``forget_unhandled`` (which
+    the CLI calls on 130) gives the exit status back.
+    """
+    (tmp_path / "pyrun_ki.py").write_text(_PYRUN_KI)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-m", "pyrun_ki", *(["forget"] if forget else [])], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == expected, out.stderr[-500:]
 
 
 @pytest.mark.slow

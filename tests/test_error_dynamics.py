@@ -37,7 +37,7 @@ def test_first_hitch_stage_is_first_order(N):
 def test_controller_matches_law_in_absolute_coordinates(N):
     """The error-coordinate delta_law equals Eq. (18) evaluated on the absolute state (rotation invariance)."""
     ed = error_dynamics(N)
-    law, kin = ed.law, ed.law.kin
+    law = ed.law
     f_abs = sp.lambdify(law.inputs, law.delta_cmd, modules="numpy")
     f_err = sp.lambdify((*ed.state, *ed.params), ed.delta_law, modules="numpy")
     rng = np.random.default_rng(4)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 
-import pytest
 
 from analysis.cli import main
 from analysis.report.context import Report, Section, jsonable, omitted

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from analysis.cli import main
 from analysis.config.methods import RobustnessSettings
 from analysis.config.params import load_config
 from analysis.errors import ConfigError

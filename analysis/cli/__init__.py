@@ -81,6 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             interrupt.stop()
             print("bsrvh: interrupted", file=sys.stderr)
             code = 130
+    if code == 130:  # handled: exit with 130, not by SIGINT because a library's PyRun_String saw it first
+        interrupt.forget_unhandled()
     return code
 
 
