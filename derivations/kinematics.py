@@ -42,6 +42,7 @@ from functools import lru_cache
 import sympy as sp
 
 from .cache import memoised
+from .expansion import expand_polynomial, replace_even_powers
 
 __all__ = ["ChainKinematics", "HitchStep", "chain_symbols", "derive_chain", "derive_hitch_step", "heading_unit", "normal_unit"]
 
@@ -250,12 +251,12 @@ def _derive_chain(N: int, offsets: bool, slip: bool) -> ChainKinematics:
     vels_f = [vel_rear.dot(heading_unit(th_f[0]))]
     for i in range(1, N + 1):
         p_dot = pos_f[i].diff(t).xreplace({th_f[i].diff(t): th_dots[i], **subs_dot})  # structural, as subs here
-        constraint = sp.expand(p_dot.dot(normal_unit(th_f[i]))  # linear in theta_i'
-                               - sp.tan(alpha[i]) * p_dot.dot(heading_unit(th_f[i])))
+        constraint = expand_polynomial(p_dot.dot(normal_unit(th_f[i]))  # linear in theta_i'
+                                       - sp.tan(alpha[i]) * p_dot.dot(heading_unit(th_f[i])))
         coeff = sp.trigsimp(sp.factor(constraint.coeff(th_dots[i])))  # -L_i (sin^2 + cos^2)
-        rate_i = sp.expand(-constraint.subs(th_dots[i], 0) / coeff)
+        rate_i = expand_polynomial(-constraint.xreplace({th_dots[i]: 0}) / coeff)
         subs_dot[th_f[i].diff(t)] = rate_i
-        p_dot = p_dot.subs(th_dots[i], rate_i)
+        p_dot = p_dot.xreplace({th_dots[i]: rate_i})
         rates_f.append(rate_i)
         vels_f.append(p_dot.dot(heading_unit(th_f[i])))
 
@@ -264,16 +265,13 @@ def _derive_chain(N: int, offsets: bool, slip: bool) -> ChainKinematics:
     ths = tuple(sp.Symbol(f"theta{i}", real=True) for i in range(N + 1))
     to_sym = {x0_f: x0s, y0_f: y0s, **{th_f[i]: ths[i] for i in range(N + 1)}}
 
-    cosines = {sp.cos(th) for th in ths}
+    cosines = {sp.cos(th): 1 - sp.sin(th) ** 2 for th in ths}
 
     def plain(e):
-        # Only sin^2 + cos^2 = 1 is applied; the recursive structure is left as derived. Both replacements are
-        # structural (xreplace, one pass): the same result as ``subs`` -- which turns cos^(2k) into
-        # (1 - sin^2)^k and leaves odd powers -- at a fraction of its cost (N = 5: 30 s -> see docs/performance.md).
-        e = sp.expand(sp.sympify(e).xreplace(to_sym))
-        even = {q: (1 - sp.sin(q.base.args[0]) ** 2) ** (q.exp // 2) for q in e.atoms(sp.Pow)
-                if q.base in cosines and q.exp.is_Integer and q.exp % 2 == 0}
-        return sp.expand(e.xreplace(even))
+        # Only sin^2 + cos^2 = 1 is applied, to even powers of the cosines (odd powers are left); the recursive
+        # structure is left as derived. The expansions are sparse-polynomial arithmetic (derivations.expansion),
+        # structurally equal to sympy.expand at a fraction of its cost (N = 7: 86 s -> see docs/performance.md).
+        return replace_even_powers(e, cosines, rename=to_sym)
 
     rates = tuple(plain(r) for r in rates_f)
     vels = tuple(plain(v) for v in vels_f)
