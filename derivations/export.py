@@ -56,7 +56,9 @@ def lambdify_numpy(args: Sequence[sp.Symbol], expr: Any) -> Callable:
     callable
         ``f(*values)`` with numpy semantics.
     """
-    return sp.lambdify(tuple(args), expr, modules=NUMPY_MODULES, cse=True)
+    # use_imps=False: no implemented_function is used, and the search for one walks the expression as a tree, not
+    # a DAG (exponential in the depth of a shared-subexpression law: it did not finish in 10 minutes at N = 8)
+    return sp.lambdify(tuple(args), expr, modules=NUMPY_MODULES, cse=True, use_imps=False)
 
 
 def lambdify_matrix(args: Sequence[sp.Symbol], mat: sp.Matrix) -> Callable[..., np.ndarray]:

@@ -13,7 +13,7 @@ from analysis.model.kernel import wrap
 
 TOL = 1e-12  # absolute for |value| <= 1, relative above (see AgreementReport)
 #: For N >= 5: the lambdified reference is the chain's expanded sum of products (hundreds of terms per rate at
-#: N = 6), whose rounding grows with N; the worst of 300 states at N = 6 was 1.6e-12 (z_5).
+#: N = 6), whose rounding grows with N; the worst of 300 states was 1.6e-12 at N = 6 (z_5), 5.8e-13 at N = 8 (z_8).
 TOL_LONG_CHAIN = 1e-10
 
 
@@ -49,10 +49,12 @@ def _paper_only(g, st, pos, vel, xr, yr, thr, kr, *rest):
 
 
 @pytest.mark.slow
-def test_kernel_agrees_with_derivation_for_six_trailers():
-    """The numba law and Euler step against the N = 6 derivation (derived in ~15 s since #20's symbolic speed-up)."""
-    law = law_agreement(6, n_states=300, seed=6006)
-    step = step_agreement(6, n_states=300, seed=6007)
+def test_kernel_agrees_with_derivation_for_eight_trailers():
+    """The numba law and Euler step against the N = 8 derivation (#20: the chain in 12 s, the law in 17 s of CPU,
+    cold; the law's lambdify needs an unordered CSE, analysis.model.agreement.compiled_law). Measured: the law
+    5.8e-13, the step 2.1e-16."""
+    law = law_agreement(8, n_states=300, seed=8007)
+    step = step_agreement(8, n_states=300, seed=8008)
     assert law.max_abs_diff < TOL_LONG_CHAIN, law.per_quantity
     assert step.max_abs_diff < TOL, step.per_quantity
 

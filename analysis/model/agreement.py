@@ -58,7 +58,17 @@ def compiled_law(N: int, feedforward: bool = False, offsets: bool = False, offse
         outs.append(law.theta_dot_d[i])
     for i in range(1, N + 1):
         outs += [law.psi_d[i], law.z[i], law.d_sat[i], law.e_psi[i]]
-    return sp.lambdify(law.inputs, outs, modules="math", cse=True)
+    # The law is a deep DAG of shared stages. lambdify's search for implemented functions (use_imps) and cse's
+    # canonical ordering of Add and Mul arguments both count nodes as a tree, which is exponential in the number
+    # of stages: at N = 8 neither finished in 10 minutes. No implemented function is used, and the order of the
+    # eliminated subexpressions does not matter to a reference compared within a tolerance.
+    return sp.lambdify(law.inputs, outs, modules="math", cse=_cse_unordered, use_imps=False)
+
+
+def _cse_unordered(exprs):
+    import sympy as sp
+
+    return sp.cse(exprs, order="none")
 
 
 def random_law_inputs(N: int, n: int, seed: int) -> dict:
@@ -157,7 +167,8 @@ def step_agreement(N: int, n_states: int = 1000, seed: int = 0, dt: float = 0.02
     kin = derive_chain(N, offsets, slip)
     offs = kin.a[1:] if offsets else ()
     alphas = kin.alpha if slip else ()
-    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L, *offs, *alphas), list(kin.rhs), modules="math", cse=True)
+    f = sp.lambdify((*kin.state, kin.v0, kin.delta, *kin.L, *offs, *alphas), list(kin.rhs), modules="math", cse=True,
+                    use_imps=False)
     inp = random_law_inputs(N, n_states, seed)
     rng = np.random.default_rng(seed + 1)
     slips = np.random.default_rng(seed + 2).uniform(-0.2, 0.2, (n_states, N + 1)) if slip else np.zeros((n_states, N + 1))

@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-from analysis.plotting import BODY_COLOURS, _plt, draw_trajectories, savefig
+from analysis.plotting import BODY_COLOURS, _plt, draw_trajectories, plot_series, savefig
 
 __all__ = ["fig8_figure", "write_fig8", "write_reproduction_figures"]
 
@@ -37,17 +37,17 @@ def _overlay_figure(runs: list, path_name: str, N: int):
     gs = fig.add_gridspec(2, 2, width_ratios=[1.35, 1.0])
     ax = fig.add_subplot(gs[:, 0])
     p = runs[0][1].setup.path
-    ax.plot(p.x, p.y, color="0.55", lw=4.0, alpha=0.5, label="reference", zorder=1)
+    plot_series(ax, p.x, p.y, color="0.55", lw=4.0, alpha=0.5, label="reference", zorder=1)
     a_e = fig.add_subplot(gs[0, 1])
     a_p = fig.add_subplot(gs[1, 1], sharex=a_e)
     for ctrl, res in runs:
         c = CTRL_COLOURS.get(ctrl, "#009E73" if ctrl.startswith("configured") else "k")
         pos = res.pos[:, N]
-        ax.plot(pos[:, 0], pos[:, 1], color=c, lw=1.3, label=_label(ctrl, res), zorder=2)
+        plot_series(ax, pos[:, 0], pos[:, 1], color=c, lw=1.3, label=_label(ctrl, res), zorder=2)
         if res.metrics.jackknife:
             ax.plot(pos[-1, 0], pos[-1, 1], "x", color=c, ms=10, mew=2.5, zorder=3)
-        a_e.plot(res.t, res.e_y, color=c, lw=1.0, label=CTRL_LABEL.get(ctrl, ctrl))
-        a_p.plot(res.t, np.degrees(res.psi[:, N]), color=c, lw=1.0, label=CTRL_LABEL.get(ctrl, ctrl))
+        plot_series(a_e, res.t, res.e_y, color=c, lw=1.0, label=CTRL_LABEL.get(ctrl, ctrl))
+        plot_series(a_p, res.t, np.degrees(res.psi[:, N]), color=c, lw=1.0, label=CTRL_LABEL.get(ctrl, ctrl))
     start = runs[0][1].pos[0, N]
     ax.plot(*start, "ko", ms=5, zorder=4)
     ax.annotate("Start", start, textcoords="offset points", xytext=(5, 5), fontsize=9)
@@ -86,11 +86,12 @@ def _panel_figure(runs: list, path_name: str, N: int):
         ax.legend(fontsize=7, loc="upper right")
         psi = np.degrees(res.psi)
         for i in range(1, N + 1):
-            axes[1, col].plot(res.t, psi[:, i], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=0.9, label=f"psi_{i}")
+            plot_series(axes[1, col], res.t, psi[:, i], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=0.9,
+                        label=f"psi_{i}")
         axes[1, col].set_ylabel("hitch angle [deg]")
         axes[1, col].legend(fontsize=7, ncol=N)
         axes[1, col].grid(True, alpha=0.3)
-        axes[2, col].plot(res.t, np.degrees(res.delta), "k", lw=0.8)
+        plot_series(axes[2, col], res.t, np.degrees(res.delta), "k", lw=0.8)
         axes[2, col].set_ylabel("steering delta [deg]")
         axes[2, col].set_xlabel("t [s]")
         axes[2, col].grid(True, alpha=0.3)
@@ -114,9 +115,9 @@ def _fig7_figure(res):
     for i in range(N + 1):
         name = "tractor" if i == 0 else f"trailer {i}"
         c = BODY_COLOURS[i % len(BODY_COLOURS)]
-        axes[0].plot(t, v[:, i], color=c, lw=1.0, label=f"v_{i} ({name})")
+        plot_series(axes[0], t, v[:, i], color=c, lw=1.0, label=f"v_{i} ({name})")
         ax = axes[2 + i]
-        ax.plot(t[:-1], a[:, i], color=c, lw=0.6)
+        plot_series(ax, t[:-1], a[:, i], color=c, lw=0.6)
         ax.set_ylabel(f"dv_{i}/dt [m/s^2]\n({name})")
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
         peak = float(np.abs(a[:, i]).max())
@@ -126,7 +127,7 @@ def _fig7_figure(res):
         ax.set_ylim(-lim, lim)
     psi = np.degrees(res.psi)
     for i in range(1, N + 1):
-        axes[1].plot(t, psi[:, i], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=1.0, label=f"psi_{i}")
+        plot_series(axes[1], t, psi[:, i], color=BODY_COLOURS[i % len(BODY_COLOURS)], lw=1.0, label=f"psi_{i}")
     axes[0].set_ylabel("signed body-axis\nvelocity [m/s]")
     axes[0].ticklabel_format(axis="y", useOffset=False)
     axes[0].legend(fontsize=8, loc="upper left", ncol=N + 1)
