@@ -13,7 +13,9 @@ chain); margins; ultimate bounds and saturation (:mod:`analysis.bounds.trajector
 shared types in :mod:`analysis.report.context`.
 
 The N = 3 region of attraction and CasADi check run in one worker process from the start (building
-the N = 3 CasADi loop alone takes most of a minute), the rest in the calling process.
+the N = 3 CasADi loop alone takes most of a minute). The two longest sections that read nothing from the others,
+:data:`OFFLOADED`, run in a second worker process; the rest run in the calling process. ``parallel=False``
+(``--serial``) builds everything in the calling process, in the same order and with the same results.
 """
 
 from __future__ import annotations
@@ -42,6 +44,26 @@ def _worker_n3(cfg: Config) -> dict:
     from analysis.roa.casadi_check import validate
 
     return dict(roa={"straight": estimate_roa(cfg, "straight")}, validate=validate(cfg))
+
+
+#: Sections built in the second worker (``parallel``): the two longest, which read nothing from other sections
+#: (measured on a loaded machine: bifurcation 215 s and robustness 153 s of a 727 s build).
+OFFLOADED = ("robustness", "bifurcation")
+
+
+def _worker_sections(cfgs: dict, out_dir: str, keys: tuple) -> dict:
+    """Build the sections ``keys`` in a worker process: ``{key: (Section, ctx.results[key] or None, seconds)}``.
+
+    The figures go to the same folder as the calling process's; the result data go back with the section.
+    """
+    ctx = Context(cfgs, out_dir, lambda s: None)
+    out = {}
+    for key, fn in report_sections.STEPS:
+        if key in keys:
+            t = time.perf_counter()
+            sec = fn(ctx)
+            out[key] = (sec, ctx.results.get(key), round(time.perf_counter() - t, 2))
+    return out
 
 
 # ----------------------------------------------------------------------------- build
@@ -112,7 +134,8 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     progress : bool
         Show a tqdm bar on stderr.
     parallel : bool
-        Run the N = 3 region of attraction and CasADi checks in a worker process.
+        Run the N = 3 region of attraction and CasADi checks, and the :data:`OFFLOADED` sections, in two worker
+        processes (module docstring).
     config_path : str, optional
         The ``--config`` file the configurations came from (named, hashed and diffed in the report).
     """
@@ -124,18 +147,30 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     ctx = Context(cfgs, out_dir, lambda s: bar.set_postfix_str(s, refresh=True))
     user_n = load_config(config_path).N if config_path is not None else None  # the file is read once
     ctx.provenance = {n: provenance(c, config_path if n == user_n else None) for n, c in cfgs.items()}
-    pool = None
-    if parallel and 3 in cfgs:
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("fork"))
-        ctx.worker = pool.submit(_worker_n3, cfgs[3])
-    sections, times = [], {}
+    pool, offloaded = None, None
+    if parallel:
+        pool = ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork"))
+        if 3 in cfgs:
+            ctx.worker = pool.submit(_worker_n3, cfgs[3])
+        offloaded = pool.submit(_worker_sections, cfgs, out_dir, OFFLOADED)
+    sections, times, completed = [], {}, False
     try:
         for key, fn in steps:
+            if offloaded is not None and key in OFFLOADED:
+                continue  # collected below, after the calling process's own sections
             t1 = time.perf_counter()
             ctx.progress(key)
             sections.append(fn(ctx))
             times[key] = round(time.perf_counter() - t1, 2)
             bar.update(1)
+        if offloaded is not None:
+            ctx.progress("waiting for " + ", ".join(OFFLOADED))
+            for key, (sec, data, seconds) in offloaded.result().items():
+                sections.append(sec)
+                if data is not None:
+                    ctx.results[key] = data
+                times[key] = seconds  # the section's own build time, in the worker
+                bar.update(1)
         t1 = time.perf_counter()
         ctx.progress("findings")
         sections.append(report_findings.findings_section(ctx))
@@ -144,9 +179,13 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
         bar.update(1)
         order = {k: i for i, k in enumerate(["summary", *report_sections.DISPLAY, "findings"])}
         sections.sort(key=lambda sec: order.get(sec.key, len(order)))
+        completed = True
     finally:
         bar.close()
         if pool is not None:
+            if not completed:  # interrupted or failed: stop the workers now, not at the interpreter's exit
+                for proc in list((getattr(pool, "_processes", None) or {}).values()):  # public from Python 3.14
+                    proc.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
     meta = dict(trailers=sorted(cfgs), section_times_s=times, build_time_s=round(time.perf_counter() - t0, 2),
                 configs={str(n): c.to_dict() for n, c in cfgs.items()},
