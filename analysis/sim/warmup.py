@@ -40,7 +40,7 @@ def _simulate(controller: str) -> Callable[[Config], None]:
 def _batch(cfg: Config) -> None:
     from analysis.sim.simulate import simulate_batch
 
-    simulate_batch(cfg.with_overrides({"run": {"t_max_s": 1.0}}), "straight", cparams=None, initial_states=None)
+    simulate_batch(cfg.with_overrides({"run": {"t_max_s": 1.0}}), "straight")
 
 
 def _model(cfg: Config) -> None:
