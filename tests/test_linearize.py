@@ -17,7 +17,7 @@ from analysis.linear.gainmap import gain_map
 from analysis.model.kernel import chain_geometry
 from analysis.linear.linearize import find_equilibrium, linearize
 from analysis.linear.crosscheck import crosscheck, growth_rate, simulate_modified
-from analysis.linear.margins import margins
+from analysis.linear.margins import delay_margin, margins
 from analysis.config.params import load_config
 from analysis.errors import ConfigError
 from analysis.config.paths import C_RADIUS_M, Segment, from_profile
@@ -168,6 +168,13 @@ def test_margins_and_simulation_crosscheck(cfg2):
     assert abs(cc.delay_steps_sim * cfg2.run.dt_s - m.delay_margin_s) < 0.05
 
 
+@pytest.mark.parametrize("kappa", [0.0, 1 / 15.5])
+def test_delay_margin_alone_is_the_margins_one(cfg2, kappa):
+    """The robustness bisections call delay_margin; it must be margins' own figure, to the bit."""
+    lin = linearize(cfg2, kappa)
+    assert delay_margin(lin) == margins(lin).delay_margin_s
+
+
 @pytest.mark.parametrize("kappa", [1 / 15.5, -1 / 15.5])
 def test_margins_crosscheck_on_the_curve(cfg2, kappa):
     """On the circle (from the simulator's own steady turn, interpolated pose, differential signals) the
@@ -248,7 +255,7 @@ def test_upper_gain_limit_left_open_where_the_verdict_is_not_monotone(cfg2):
 def test_margins_text_has_db_scan_ends_and_nothing_for_an_unstable_loop(capsys):
     """#17: margins in dB with the scan's ends named (no None), and no PM/DM for a closed loop that is unstable."""
     from analysis.cli import main
-    from analysis.linear.margins import margins
+    from analysis.linear.margins import delay_margin, margins
     from analysis.report.context import carried_over_n3
 
     stable = margins(linearize(load_config())).to_text()

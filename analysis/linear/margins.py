@@ -36,7 +36,7 @@ import numpy as np
 
 from analysis.linear.linearize import Linearization
 
-__all__ = ["Margins", "exact_delay_steps", "exact_gain_interval", "margins"]
+__all__ = ["Margins", "delay_margin", "exact_delay_steps", "exact_gain_interval", "margins"]
 
 
 @dataclass(frozen=True)
@@ -180,6 +180,25 @@ def exact_delay_steps(lin: Linearization, n_max: int = 400) -> int | None:
     return hi
 
 
+def delay_margin(lin: Linearization) -> float | None:
+    """The delay margin (s) alone: what :func:`margins` reports as ``delay_margin_s``, without the gain
+    intervals and the second margin call (the robustness bisections and the Pareto scan need only this).
+
+    ``min(radians(pm mod 360) / w)`` over the gain crossovers ``w > 0`` of ``control.stability_margins``;
+    ``None`` without a crossover.
+    """
+    import control
+
+    _gm, pm, _sm, _wpc, wgc, _wms = (np.atleast_1d(np.asarray(a, dtype=float)) for a in
+                                     control.stability_margins(lin.loop(), returnall=True))
+    return _delay_from(pm, wgc)
+
+
+def _delay_from(pm: np.ndarray, wgc: np.ndarray) -> float | None:
+    delays = [math.radians(p % 360.0) / w for p, w in zip(pm, wgc) if w > 0]
+    return float(min(delays)) if delays else None
+
+
 def margins(lin: Linearization) -> Margins:
     """Gain, phase and delay margins of ``lin``'s loop via ``control.stability_margins``.
 
@@ -193,11 +212,10 @@ def margins(lin: Linearization) -> Margins:
                                   control.stability_margins(L, returnall=True))
     gm_head, pm_head, sm_head = (float(np.asarray(a).ravel()[0]) if np.size(a) else float("nan")
                                  for a in control.stability_margins(L)[:3])
-    delays = [math.radians(p % 360.0) / w for p, w in zip(pm, wgc) if w > 0]
     return Margins(gain_margin=_finite(gm_head), gain_margins=[_finite(g) for g in gm],
                    phase_crossovers_rad_s=wpc.tolist(), phase_margin_deg=_finite(pm_head),
                    phase_margins_deg=pm.tolist(), gain_crossovers_rad_s=wgc.tolist(),
-                   delay_margin_s=(float(min(delays)) if delays else None),
+                   delay_margin_s=_delay_from(pm, wgc),
                    stability_margin=_finite(float(np.min(sm)) if sm.size else sm_head),
                    gain_interval=exact_gain_interval(lin), gain_interval_dt=exact_gain_interval(lin, dt=True),
                    delay_steps_dt=exact_delay_steps(lin), dt=lin.dt, nominal_stable=lin.hurwitz)

@@ -53,7 +53,7 @@ from analysis.config.methods import ParetoSettings, ProofSettings, ROASettings
 from analysis.config.params import Config
 from analysis.config.paths import Segment, from_profile
 from analysis.errors import ConfigError
-from analysis.linear.margins import margins
+from analysis.linear.margins import delay_margin
 from analysis.model.closed_loop import ClosedLoop
 from analysis.model.controllers import law_of
 from analysis.model.coordinates import absolute_from_error, arc_pose, error_from_absolute, hitch_offsets
@@ -203,7 +203,7 @@ def linear_figures(cfg: Config) -> tuple[float, float | None, dict]:
             return -1.0, None, {"equilibrium": 1.0}
         zetas.append(linear_summary(lin)["min_damping"])
         if k == 0.0:
-            dm = margins(lin).delay_margin_s if lin.hurwitz else None
+            dm = delay_margin(lin) if lin.hurwitz else None
     return min(zetas), dm, {}
 
 

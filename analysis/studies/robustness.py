@@ -192,7 +192,7 @@ def linear_point(cfg: Config, name: str, value: float, kappa: float = 0.0,
     ``hurwitz`` are those of the Pade loop, ``delay_margin_s`` what is left of the exact one, and the Euler map
     carries the delay as whole steps.
     """
-    from analysis.linear.margins import margins
+    from analysis.linear.margins import delay_margin
     from analysis.model.closed_loop import ClosedLoop
 
     s = settings or RobustnessSettings()
@@ -205,12 +205,12 @@ def linear_point(cfg: Config, name: str, value: float, kappa: float = 0.0,
                     euler_radius=None, euler_flip=False, euler_stable=False, note=str(exc))
     if name == "delay":
         eig = np.linalg.eigvals(pade_closed_loop(lin, value, s.pade_order))
-        dm = margins(lin).delay_margin_s if lin.hurwitz else None
+        dm = delay_margin(lin) if lin.hurwitz else None
         dm = None if dm is None else dm - float(value)
         rho = _euler_radius(model, lin, kappa, int(round(value / cfg.run.dt_s)))
     else:
         eig = lin.eigenvalues_ct
-        dm = margins(lin).delay_margin_s if lin.hurwitz else None
+        dm = delay_margin(lin) if lin.hurwitz else None
         rho = _euler_radius(model, lin, kappa)
     max_re = float(np.max(eig.real))
     return dict(value=float(value), hurwitz=bool(max_re < 0.0), max_re=max_re, damping_min=_damping_min(eig),
@@ -273,7 +273,7 @@ def linear_envelope(cfg: Config, name: str, kappa: float = 0.0,
     ConfigError
         For a factor without an envelope (``noise``).
     """
-    from analysis.linear.margins import margins
+    from analysis.linear.margins import delay_margin
     from analysis.model.closed_loop import ClosedLoop
 
     f = _factor(name)
@@ -329,7 +329,7 @@ def linear_envelope(cfg: Config, name: str, kappa: float = 0.0,
     if name == "delay":
         try:
             lin = ClosedLoop(cfg).linearize(kappa)
-            exact = margins(lin).delay_margin_s if lin.hurwitz else None
+            exact = delay_margin(lin) if lin.hurwitz else None
         except ConfigError:
             exact = None
     return LinearEnvelope(factor=name, unit=f.unit, kappa=float(kappa), nominal=float(nom),
