@@ -154,7 +154,10 @@ class BenchmarkResult:
         ctrls = list(self.leaderboard)
         colours = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442"]
         fig, ax = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
-        ax[0].bar(ctrls, [100 * self.leaderboard[c]["success_rate"] for c in ctrls],
+        # a subsampled controller (nmpc) says over how many paths its bar and box are
+        ran = {c: sum(p["results"][c] is not None for p in self.paths) for c in ctrls}
+        labels = [c if ran[c] == len(self.paths) else f"{c}\n({ran[c]} paths)" for c in ctrls]
+        ax[0].bar(labels, [100 * self.leaderboard[c]["success_rate"] for c in ctrls],
                   color=colours[:len(ctrls)])
         ax[0].set_ylabel("completed [%]")
         ax[0].set_ylim(0, 105)
@@ -163,7 +166,7 @@ class BenchmarkResult:
         # which would stretch the log axis over ten decades
         data = [[max(1e3 * p["results"][c]["rmse_y_m"], 1e-3) for p in self.paths
                  if p["results"][c] is not None and p["results"][c]["status"] == "completed"] for c in ctrls]
-        ax[1].boxplot([d if d else [np.nan] for d in data], tick_labels=ctrls)
+        ax[1].boxplot([d if d else [np.nan] for d in data], tick_labels=labels)
         ax[1].set_yscale("log")
         ax[1].set_ylabel("RMSE_y of completed runs [mm] (floor 1e-3)")
         ax[1].set_title("tracking error")
@@ -237,7 +240,7 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
         Called with ``(done, total)``.
     nmpc_paths : int, optional
         Run ``nmpc`` on the first this many paths only (default: all of ``builtin``, 10 of a random suite; one
-        NMPC run costs 1-3 min); the leaderboard says how many.
+        NMPC run costs 1-3 min at N = 2 and up to 15 at N = 3); the leaderboard says how many.
     client : distributed.Client, optional
         Run on this Dask cluster: one task per path for the compiled controllers and one per NMPC run (submitted
         first, the longest). The first path runs in this process first, so that the workers load the compiled
@@ -304,5 +307,6 @@ def benchmark(cfg: Config, controllers: list[str], suite: str = "random100", fac
                           leaderboard=board, manifest=manifest, wall_time_s=round(time.perf_counter() - t0, 2))
     res._xy = {p.name: (np.asarray(p.x), np.asarray(p.y)) for p in plist}
     if "nmpc" in names and k_nmpc < len(plist):
-        res.notes.append(f"nmpc ran on the first {k_nmpc} of the {len(plist)} paths (subsampled: 1-3 min per run)")
+        res.notes.append(f"nmpc ran on the first {k_nmpc} of the {len(plist)} paths "
+                         "(subsampled: one NMPC run costs minutes)")
     return res
