@@ -163,3 +163,46 @@ def test_steering_lag_of_one_step_is_eq28(cfg2):
     a, b = simulate(cfg2, path), simulate(one, path)
     for name in ("state", "delta", "delta_cmd", "e_y"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+# --- max |psi| without wrapping every sample (analysis.sim.metrics._abs_wrapped_max) -----------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra.numpy import arrays  # noqa: E402
+
+from analysis.model.kernel import wrap_angles  # noqa: E402
+from analysis.sim.metrics import _abs_wrapped_max  # noqa: E402
+
+
+def _full(d: np.ndarray) -> float:
+    return float(np.abs(wrap_angles(d)).max())
+
+
+@settings(max_examples=400, deadline=None)
+@given(arrays(np.float64, st.integers(1, 400), elements=st.one_of(
+    st.floats(-1.6, 1.6), st.floats(-7.0, 7.0), st.sampled_from([0.0, -0.0, 1e-300, math.pi, -math.pi,
+                                                               math.pi - 1e-7, 1.5707963267948966]))))
+def test_wrapped_max_is_the_full_computation_bit_for_bit(d):
+    assert _abs_wrapped_max(d) == _full(d)
+
+
+def test_wrapped_max_on_recorded_runs():
+    """Completed and jackknifed runs: psi_max_deg equals the wrap-every-sample figure exactly."""
+    from analysis.config.params import load_config
+
+    cfg = load_config()
+    for path, controller in (("figure-eight", "bsrvh"), ("s-curve", "dse"), ("circular", "curv")):
+        res = simulate(cfg, path, controller)
+        th = res.state[:, 2:]
+        full = tuple(float(v) for v in np.degrees(np.abs(wrap_angles(th[:, :-1] - th[:, 1:])).max(axis=0)))
+        assert res.metrics.psi_max_deg == full, (path, controller)
+
+
+def test_unwrapped_max_would_differ():
+    """The check can fail: max |d| without the wrap is not the wrapped figure (last bits, and across the cut)."""
+    d = np.array([0.3, 1.2345678901234567, 2 * math.pi - 0.1])
+    assert float(np.abs(d).max()) != _full(d)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1.5, 1.5, 2000)
+    assert any(float(np.abs(x[i:i + 1]).max()) != _full(x[i:i + 1]) for i in range(x.size))

@@ -80,17 +80,38 @@ def metrics_from_series(e_y: np.ndarray, state: np.ndarray, d_sat: np.ndarray, s
     """
     th = state[:, 2:]
     dpsi = th[:, :-1] - th[:, 1:]
-    psi = np.abs(wrap_angles(dpsi))
     n = int(e_y.size)
     return RunMetrics(
         status=status,
         rmse_y_m=float(np.sqrt(np.mean(e_y ** 2))),
-        psi_max_deg=tuple(float(v) for v in np.degrees(psi.max(axis=0))),
+        psi_max_deg=tuple(float(np.degrees(_abs_wrapped_max(dpsi[:, i]))) for i in range(dpsi.shape[1])),
         completion_pct=float(s_reached / s_total * 100.0),
         duration_s=float(n * dt),
         steps=n,
         saturation_residual_max=tuple(float(v) for v in np.abs(d_sat[:, 1:]).max(axis=0)),
     )
+
+
+#: Below this |d| (rad) the wrap ``atan2(sin d, cos d)`` is ``|d|`` to within 1e-15 rad, far inside
+#: :data:`_CANDIDATE_TOL`; at and above it (a hitch angle near the +-pi cut) every sample is wrapped.
+_NO_WRAP_BELOW = np.pi - 1e-6
+#: Samples within this (rad) of the largest ``|d|`` are wrapped and compared; the wrap moves ``|d|`` by ~1e-15.
+_CANDIDATE_TOL = 1e-9
+
+
+def _abs_wrapped_max(d: np.ndarray) -> float:
+    """``max |wrap(d)|`` (rad), bit for bit, wrapping only the samples that can hold the maximum.
+
+    Wrapping every sample (three transcendental functions each) cost about 90 ns per step of a recorded run.
+    Below :data:`_NO_WRAP_BELOW` the wrap changes ``|d|`` by far less than :data:`_CANDIDATE_TOL`, so the
+    largest wrapped value is among the samples within that tolerance of ``max |d|``; those are wrapped with the
+    same numpy function, so the result is the full computation's (``tests/test_simulate.py`` compares both).
+    """
+    a = np.abs(d)
+    top = float(a.max()) if a.size else 0.0
+    if not top < _NO_WRAP_BELOW:  # near the cut, or not finite: wrap everything, as before
+        return float(np.abs(wrap_angles(d)).max())
+    return float(np.abs(wrap_angles(d[a >= top - _CANDIDATE_TOL])).max())
 
 
 @dataclass(frozen=True)
