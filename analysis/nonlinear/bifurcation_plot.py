@@ -75,12 +75,15 @@ def _orbit(ax, res) -> None:
         ax.plot([], [], "s", color="#dddddd", ms=8, label="simulator jackknifes")
     o = res.nominal_orbit
     if o is not None:
-        ax.plot(1e3 * o.samples[:, 0], 1e3 * o.samples[:, 1], color=VERMILION, lw=1.8,
+        ax.plot(1e3 * o.samples[:, 0], 1e3 * o.samples[:, 1], color=VERMILION, lw=1.8, zorder=3,
                 label=f"{'stable' if o.stable else 'unstable'} orbit, T = {o.period_s:.3g} s (projection)")
     e = res.euler_orbit
     if e is not None:
-        ax.plot(1e3 * e.samples[::3, 0], 1e3 * e.samples[::3, 1], ".", color="black", ms=2.5,
-                label=f"Euler map (dt {e.dt_s:g} s): Poincare fixed point's iterates, every 3rd")
+        # about 60 iterates, under the continuous-time line: with every 3rd of a 662-step orbit (the robust gains)
+        # the dots covered the line they are compared with
+        k = max(3, len(e.samples) // 60)
+        ax.plot(1e3 * e.samples[::k, 0], 1e3 * e.samples[::k, 1], ".", color="black", ms=3.0, zorder=2,
+                label=f"Euler map (dt {e.dt_s:g} s): Poincare fixed point's iterates, every {k}th")
     b = res.boundary.get("simulated_basin_e_y_m") if res.boundary else None
     if b is not None:
         ax.axvline(1e3 * b, color=BLUE, ls="--", lw=1, label=f"simulated basin along e_y, {1e3 * b:.3g} mm")
