@@ -91,12 +91,12 @@ def plot_series(ax, t: np.ndarray, y: np.ndarray, *args, **kwargs):
     """``ax.plot(t, y, ...)`` through :func:`plot_indices`: the same picture from at most :data:`PLOT_POINTS`
     points (for ``x(t), y(t)`` curves, ``t`` is the x series)."""
     t, y = np.asarray(t), np.asarray(y)
-    k = plot_indices(t, y) if t.ndim == 1 and t.size and not _uniform(t) else plot_indices(y)
+    k = plot_indices(t, y) if t.ndim == 1 and t.size and not _increasing(t) else plot_indices(y)
     return ax.plot(t[k], y[k], *args, **kwargs)
 
 
-def _uniform(t: np.ndarray) -> bool:
-    """A time axis (monotone): its minima and maxima per bin are the bin's ends, which the bins keep anyway."""
+def _increasing(t: np.ndarray) -> bool:
+    """A time axis (strictly increasing): its per-bin extremes are the bin ends, so only ``y`` needs bins."""
     return bool(t.size < 3 or np.all(np.diff(t) > 0))
 
 
