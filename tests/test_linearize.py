@@ -255,7 +255,7 @@ def test_upper_gain_limit_left_open_where_the_verdict_is_not_monotone(cfg2):
 def test_margins_text_has_db_scan_ends_and_nothing_for_an_unstable_loop(capsys):
     """#17: margins in dB with the scan's ends named (no None), and no PM/DM for a closed loop that is unstable."""
     from analysis.cli import main
-    from analysis.linear.margins import delay_margin, margins
+    from analysis.linear.margins import margins
     from analysis.report.context import carried_over_n3
 
     stable = margins(linearize(load_config())).to_text()

@@ -363,3 +363,52 @@ def test_previously_crashing_gains_give_a_certificate():
     d = cert.to_dict()
     assert d["verdict"] == cert.verdict and d["grade"] in {"proved-interval", "none"}
     assert cert.level >= 0.0 and math.isfinite(cert.level)
+
+
+# --------------------------------------------------------------------------------------------- 8. box budget
+#: Boxes of the reproducibility tests: N = 2 straight proves level 1.3997e-6 with them (about 4 s).
+SMALL_BOX_BUDGET = 20_000
+
+
+@pytest.fixture(scope="module")
+def boxed_certificates():
+    """N = 2 straight, a 20 000-box budget, on one worker and on two (the wall-time limit far away)."""
+    return {w: certify.certify(_cfg(), "ct", 0.0, settings=ProofSettings(budget_s=600.0, max_boxes=SMALL_BOX_BUDGET,
+                                                                            workers=w))
+            for w in (1, 2)}
+
+
+def test_box_budget_gives_the_same_certificate_on_one_worker_and_two(boxed_certificates):
+    """With ``max_boxes`` the search stops at exactly that many boxes and the certificate does not depend on the
+    worker count: the same level (bit for bit), boxes, verdict and counterexample bracket."""
+    one, two = boxed_certificates[1], boxed_certificates[2]
+    for c in (one, two):
+        assert c.boxes_searched == SMALL_BOX_BUDGET
+        assert c.budget == {"max_boxes": SMALL_BOX_BUDGET, "budget_s": 600.0, "stopped_by": "boxes",
+                            "reproducible": True}
+        assert c.grade == "proved-interval" and c.level > 0.0
+    assert one.level == two.level
+    assert (one.boxes_proved, one.boxes_left, one.verdict) == (two.boxes_proved, two.boxes_left, two.verdict)
+    assert one.witness_V == two.witness_V
+    d = one.to_dict()
+    assert d["budget"]["stopped_by"] == "boxes"
+
+
+def test_box_budget_binds(boxed_certificates):
+    """A check that can fail: twice the boxes prove a strictly larger level (were ``max_boxes`` ignored, or the
+    search stopped by time, the two would not be ordered this way by construction)."""
+    more = certify.certify(_cfg(), "ct", 0.0, settings=ProofSettings(budget_s=600.0, max_boxes=2 * SMALL_BOX_BUDGET,
+                                                                        workers=2))
+    assert more.boxes_searched == 2 * SMALL_BOX_BUDGET and more.budget["stopped_by"] == "boxes"
+    assert more.level > boxed_certificates[2].level
+
+
+def test_safety_time_limit_is_reported_as_not_reproducible(cubic_flow):
+    """A box budget out of reach within the wall-time limit (N = 2 straight, 1 s, 1e8 boxes): the certificate
+    says it was stopped by time and is not reproducible; a search that completes is."""
+    cert = certify.certify(_cfg(), "ct", 0.0, settings=ProofSettings(budget_s=1.0, max_boxes=10**8, workers=1))
+    assert cert.boxes_searched < 10**8
+    assert cert.budget == {"max_boxes": 10**8, "budget_s": 1.0, "stopped_by": "time", "reproducible": False}
+    pb, q = cubic_flow  # the default (no box budget) on a search that completes: nothing was cut short
+    done = certify.certify_problem(pb, 1, level=0.95, settings=_quick(), quadratic=q)
+    assert done.budget == {"max_boxes": 0, "budget_s": 5.0, "stopped_by": "complete", "reproducible": True}

@@ -110,9 +110,14 @@ class ROASettings:
 class ProofSettings:
     """Settings of the interval-arithmetic region-of-attraction proof (:func:`analysis.roa.interval.certify.certify`).
 
-    ``budget_s`` is split: ``select_fraction`` of it scores the Lyapunov candidates, then the float
-    branch and bound gets ``search_fraction`` of what is left and the arb re-proof the rest. A box
-    still unproved at ``min_rel`` times its distance from ``x*`` (in ``sqrt V``) caps the level.
+    Two budgets. With ``max_boxes = 0`` the proof is bounded by wall time alone: ``budget_s`` is split,
+    ``select_fraction`` of it scores the Lyapunov candidates, then the float branch and bound gets
+    ``search_fraction`` of what is left and the arb re-proof the rest (alternating while time is left),
+    so the proved level depends on the machine and its load. With ``max_boxes > 0`` the float branch and
+    bound evaluates at most that many boxes and the arb re-proof then takes every accepted box inside
+    the level: the certificate is the same on any machine, for any ``workers``, and ``budget_s`` is only a
+    safety limit (a certificate it cut short says so: ``budget.stopped_by = "time"``). A box still
+    unproved at ``min_rel`` times its distance from ``x*`` (in ``sqrt V``) caps the level.
 
     Raises
     ------
@@ -120,7 +125,9 @@ class ProofSettings:
         A field outside its range, or an unknown ``lyapunov`` choice.
     """
 
-    budget_s: float = _s(120.0, "s", "wall-time budget of one proof", 1.0, 86400.0)
+    budget_s: float = _s(120.0, "s", "wall-time budget of one proof (a safety limit when max_boxes > 0)", 1.0, 86400.0)
+    max_boxes: int = _s(0, "boxes", "box-count budget of the float branch and bound, which makes the proof "
+                        "reproducible; 0: the wall-time budget alone", 0, 10**8, kind=int)
     workers: int = _s(2, "processes", "worker processes of the branch and bound and of the arb re-proof", 1, 64,
                       kind=int)
     min_rel: float = _s(1e-3, "-", "smallest box half-width, relative to its sqrt(V) distance from x*", 1e-6, 0.5)

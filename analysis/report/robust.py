@@ -4,7 +4,7 @@ Built from result objects: the shipped Pareto searches (``analysis/data/pareto_<
 ``to_dict()`` of :class:`analysis.studies.pareto.ParetoResult`) for the front figure; and, recomputed here for
 the paper's gains and for ``analysis/data/robust_n<N>.toml``: the linearisation and margins, the simulated
 e_y basin (:func:`analysis.studies.pareto.simulated_basin`), an interval proof (model ``ct``, straight line,
-:data:`analysis.report.sections.REPORT_PROOF_BUDGET_S`), the stress cases (:mod:`analysis.studies.stress`)
+:data:`analysis.report.sections.REPORT_PROOF_BOXES`), the stress cases (:mod:`analysis.studies.stress`)
 and the runs on the curved paths, drawn as the Figs. 3-7 counterparts.
 """
 
@@ -30,8 +30,7 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
     from analysis.linear.linearize import linearize
     from analysis.linear.margins import margins
     from analysis.model.gains import gain_vector
-    from analysis.report.sections import REPORT_PROOF_BUDGET_S
-    from analysis.config.methods import ProofSettings
+    from analysis.report.sections import report_proof_settings
     from analysis.roa.interval.certify import certify
     from analysis.studies.pareto import linear_figures, simulated_basin
     from analysis.studies.tune import linear_summary
@@ -49,7 +48,7 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
                delay_margin_s=m.delay_margin_s, slowest_decay_1_s=linear_summary(lin)["decay_rate"], zeta_min=zeta)
     out["basin_e_y_m"] = float(simulated_basin(cfg, gain_vector(cfg)[None, :])[0])
     cert = reuse if reuse is not None else certify(cfg, "ct", 0.0,
-                                                   settings=ProofSettings(budget_s=REPORT_PROOF_BUDGET_S))
+                                                   settings=report_proof_settings())
     out["proof"] = dict(grade=cert.grade, level=cert.level,
                         e_y_m=cert.extents()["e_y_m"] if cert.level > 0 else 0.0)
     out["stress"] = stress_cases(cfg).rows

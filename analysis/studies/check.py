@@ -13,7 +13,8 @@ Checks (each a :class:`Check` with ``name, passed, value, limit, evidence``):
   Section 4.3 states for the nominal runs.
 - ``completion.<path>`` — the nominal run completes without jackknifing.
 - ``roa.proved.straight`` — a region of attraction about the straight equilibrium is *proved*
-  (:mod:`analysis.roa.interval`, model ``ct``, the best-scored ``V``, a 30 s budget): passes when the
+  (:mod:`analysis.roa.interval`, model ``ct``, the best-scored ``V``, a budget of :data:`ROA_CHECK_BOXES`
+  boxes, so the gate is the same on any machine): passes when the
   proof's grade is ``proved-interval``; the proved level and its extents are the evidence.
 
 Examples
@@ -191,8 +192,11 @@ def _trajectory_checks(cfg: Config) -> list:
     return out
 
 
-#: Wall-time budget of the region-of-attraction proof in ``bsrvh check`` (s).
-ROA_CHECK_BUDGET_S = 30.0
+#: Box-count budget of the region-of-attraction proof in ``bsrvh check``: the gate's verdict does not
+#: depend on the machine's load (about 10 s for N = 2 and 22 s for N = 3 on an idle 2-core machine).
+ROA_CHECK_BOXES = 60_000
+#: Safety limit of that proof (s); a proof it cuts short is reported as not reproducible.
+ROA_CHECK_SAFETY_S = 600.0
 
 
 def _roa_checks(cfg: Config) -> list:
@@ -200,13 +204,13 @@ def _roa_checks(cfg: Config) -> list:
     from analysis.roa.interval.certify import certify
 
     try:
-        cert = certify(cfg, "ct", 0.0, settings=ProofSettings(budget_s=ROA_CHECK_BUDGET_S))
+        cert = certify(cfg, "ct", 0.0, settings=ProofSettings(max_boxes=ROA_CHECK_BOXES, budget_s=ROA_CHECK_SAFETY_S))
     except ConfigError as exc:  # e.g. a loop that is not Hurwitz: nothing can be proved
         return [Check("roa.proved.straight", False, 0.0, "> 0 (proved-interval)", {"error": str(exc)})]
     d = cert.to_dict()
     return [Check("roa.proved.straight", cert.grade == "proved-interval", cert.level, "> 0 (proved-interval)",
                   {k: d[k] for k in ("grade", "model", "lyapunov", "verdict", "reason", "bracket", "rho", "extents",
-                                     "boxes_proved", "wall_s")})]
+                                     "boxes_proved", "wall_s", "budget")})]
 
 
 def run_checks(cfg: Config, progress=None) -> CheckReport:

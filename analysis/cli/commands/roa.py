@@ -1,5 +1,5 @@
 """``bsrvh roa [--equilibrium straight|curvature] [--method estimate|interval] [--model ct|ct-actuator|euler]
-[--budget SECONDS] [--level C] [--trailers N] [--config FILE] [--json] [--figures DIR]``.
+[--budget SECONDS] [--boxes N] [--level C] [--trailers N] [--config FILE] [--json] [--figures DIR]``.
 
 ``--method estimate`` (default) is the optimised-and-sampled Lyapunov level against the simulated basin;
 ``--method interval`` adds a proof (:mod:`analysis.roa.interval`), graded ``proved-interval``.
@@ -36,6 +36,9 @@ def register(sub) -> None:
                         "simulator's Euler map (default ct)")
     p.add_argument("--budget", type=float, default=dp.budget_s, metavar="SECONDS",
                    help=f"wall-time budget of the proof (default {dp.budget_s:g})")
+    p.add_argument("--boxes", type=int, default=dp.max_boxes, metavar="N",
+                   help="box-count budget of the float branch and bound: the same certificate on any machine, "
+                        f"--budget then only a safety limit (default {dp.max_boxes}: the wall-time budget alone)")
     p.add_argument("--level", type=float, default=None, metavar="C",
                    help="decide this level of V (proved / refuted / undetermined) instead of the largest provable")
     p.add_argument("--lyapunov", choices=("auto", "identity"), default=dp.lyapunov,
@@ -60,13 +63,14 @@ def run(args) -> int:
     if args.method == "interval":  # bad proof settings fail before any work (one line, exit 2)
         from analysis.errors import ConfigError
 
-        settings = ProofSettings(budget_s=args.budget, workers=args.workers, lyapunov=args.lyapunov)
+        settings = ProofSettings(budget_s=args.budget, max_boxes=args.boxes, workers=args.workers,
+                                 lyapunov=args.lyapunov)
         if args.level is not None and not (math.isfinite(args.level) and args.level > 0):
             raise ConfigError(f"--level {args.level!r}: must be a positive finite number")
-    elif any(v is not None for v in (args.level, args.dask)):
+    elif any(v is not None for v in (args.level, args.dask)) or args.boxes != ProofSettings().max_boxes:
         from analysis.errors import ConfigError
 
-        raise ConfigError("--level and --dask apply to --method interval only")
+        raise ConfigError("--level, --boxes and --dask apply to --method interval only")
     # a value out of range raises the one-line ConfigError of ROASettings (exit 2)
     res = estimate_roa(cfg, args.equilibrium, kappa=kappa, grid=args.grid, samples=args.samples, seed=args.seed,
                        progress=not args.no_progress)
@@ -128,6 +132,10 @@ def run(args) -> int:
         print(f"    boxes              {c['boxes_proved']} proved in arb, {c['boxes_left']} left "
               f"({c['left_fraction']:.3g} of the volume); wall {c['wall_s']['total']:.1f} s "
               f"(select {c['wall_s']['select']:.1f}, search {c['wall_s']['search']:.1f}, arb {c['wall_s']['arb']:.1f})")
+        b = c["budget"]
+        print("    budget             " + (f"{b['max_boxes']} boxes" if b["max_boxes"] else "wall time alone")
+              + f", {b['budget_s']:g} s; stopped by {b['stopped_by']}"
+              + ("" if b["reproducible"] else " (the level depends on the machine's speed and load)"))
         print(f"    P (V = (x - x*)^T P (x - x*), order {', '.join(c['state_order'])}; exact W in --json):")
         for row in c["P"]:
             print("      [" + ", ".join(f"{v: .6e}" for v in row) + "]")

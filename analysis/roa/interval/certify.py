@@ -13,7 +13,9 @@ returns a :class:`Certificate`:
   decrease), or ``undetermined`` (budget spent; ``left_fraction`` of the target ball's volume, beyond the proved
   level, unresolved);
 - a bracket ``[level, witness_V]``: the proved level and the smallest ``V`` of a point whose
-  decrease is proved non-negative, an upper bound for any proof with this ``V``.
+  decrease is proved non-negative, an upper bound for any proof with this ``V``;
+- ``budget``: ``max_boxes``, ``budget_s`` and what stopped the proof (``complete``, ``boxes`` or
+  ``time``); only ``time`` makes the level depend on the machine (``reproducible`` false).
 
 Examples
 --------
@@ -70,6 +72,7 @@ class Certificate:
     wall_s: dict
     candidates: list = field(default_factory=list)
     reason: str = ""
+    budget: dict = field(default_factory=dict)
 
     @property
     def grade(self) -> str:
@@ -107,7 +110,8 @@ class Certificate:
                 "meaning": "a point whose decrease is proved non-negative (arb): no level at or above its V "
                            "can be proved with this V"},
             "boxes_searched": self.boxes_searched, "boxes_proved": self.boxes_proved, "boxes_left": self.boxes_left,
-            "left_fraction": self.left_fraction, "wall_s": self.wall_s, "extents": self.extents(),
+            "left_fraction": self.left_fraction, "wall_s": self.wall_s, "budget": self.budget,
+            "extents": self.extents(),
             "contraction": self.contraction.to_dict(), "lyapunov": self.quadratic.label,
             "candidates": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in self.candidates], "state_order": list(self.names), "x_eq": self.x_eq.tolist(),
             "W": self.quadratic.W.tolist(), "P": self.P.tolist(),
@@ -228,11 +232,13 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
     bs = None
     done = 0  # accepted boxes already sent to arb
     Zs, Hs, Is, Rs = [], [], [], []  # every accepted box, its |z|^2 lower bound and its arb result
+    boxed = s.max_boxes > 0  # a box-count budget: one search of max_boxes, then arb on every accepted box
     while True:
         left = s.budget_s - (time.perf_counter() - t0)
         t1 = time.perf_counter()
-        bs = prove.search(pb, q, target, con.rho, budget_s=max(left * s.search_fraction, 0.5), min_rel=s.min_rel,
-                          mats=mats, workers=s.workers, resume=bs)
+        bs = prove.search(pb, q, target, con.rho, budget_s=max(left if boxed else left * s.search_fraction, 0.5),
+                          min_rel=s.min_rel, mats=mats, workers=s.workers, resume=bs,
+                          **({"max_boxes": s.max_boxes} if boxed else {}))
         t_search += time.perf_counter() - t1
         new_z = np.concatenate(bs.proved_zc[done:]) if len(bs.proved_zc) > done else np.zeros((0, pb.n))
         new_h = np.concatenate(bs.proved_h[done:]) if len(bs.proved_h) > done else np.zeros((0, pb.n))
@@ -249,7 +255,7 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
                                   budget_s=max(s.budget_s - (t2 - t0), 0.5), client=client)
         t_arb += time.perf_counter() - t2
         Zs, Hs, Is, Rs = [zc], [h], [inner], [res]
-        if not bs.exhausted or s.budget_s - (time.perf_counter() - t0) < 1.0:
+        if boxed or not bs.exhausted or s.budget_s - (time.perf_counter() - t0) < 1.0:
             break
     relevant = inner < bs.level
     proved_level = bs.level
@@ -281,6 +287,10 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
             reason = ("budget spent" if bs.exhausted or (relevant & (res == -1)).any() else
                       "boxes stayed unproved at the smallest size")
     left = int(np.sum(relevant & (res == -1))) + (0 if bs.pending is None else int(bs.pending[0].shape[0]))
+    arb_cut = bool((relevant & (res == -1)).any())  # the arb pass ran out of time before every accepted box
+    stopped_by = "time" if (bs.stopped_by == "time" or arb_cut) else bs.stopped_by
+    budget = {"max_boxes": s.max_boxes, "budget_s": s.budget_s, "stopped_by": stopped_by,
+              "reproducible": stopped_by != "time"}
     return Certificate(
         model=pb.model, N=N, kappa=pb.kappa, names=pb.names, x_eq=pb.x_eq, quadratic=q, level=proved_level,
         level_requested=target, verdict=verdict, rho=con.rho, contraction=con, witness=w_best, witness_V=wV,
@@ -289,4 +299,4 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
         left_fraction=float(1.0 - (min(proved_level, target) / target) ** (pb.n / 2)),
         wall_s={"select": round(t_select, 2), "search": round(t_search, 2), "arb": round(t_arb, 2),
                 "total": round(time.perf_counter() - t0, 2)},
-        candidates=rows, reason=reason)
+        candidates=rows, reason=reason, budget=budget)

@@ -408,6 +408,7 @@ class BoxSearch:
     boxes: int = 0
     wall_s: float = 0.0
     exhausted: bool = False
+    stopped_by: str = "complete"  # "complete", "boxes" (max_boxes evaluated) or "time" (budget_s spent)
     cap: float = math.inf  # the level bound from stuck boxes and witnesses (without the boxes left)
     pending: tuple | None = None  # (zc, h) of the boxes left when the budget ran out, to resume
 
@@ -462,7 +463,10 @@ def search(pb: Problem, q: Quadratic, target: float, rho: float, budget_s: float
 
     Boxes are processed nearest to ``x*`` first, so the proved level grows monotonically and, when the
     budget runs out, is the smallest ``|z|^2`` of the boxes left; ``resume`` continues such a search
-    (its accepted boxes are extended in place).
+    (its accepted boxes are extended in place). The search stops after ``max_boxes`` boxes (counted
+    over resumed calls too) or ``budget_s`` seconds, whichever comes first (``stopped_by``). The boxes
+    taken per round and their evaluation in pieces of ``chunk`` do not depend on ``workers``: a search
+    stopped by ``max_boxes`` gives the same boxes on one worker as on several.
     """
     t0 = time.perf_counter()
     n = pb.n
@@ -476,10 +480,10 @@ def search(pb: Problem, q: Quadratic, target: float, rho: float, budget_s: float
         out = resume
         cap = resume.cap
         Zc, H = resume.pending if resume.pending is not None else (np.zeros((0, n)), np.zeros((0, n)))
-        out.exhausted, out.pending = False, None
+        out.exhausted, out.pending, out.stopped_by = False, None, "complete"
     ball_vol = math.pi ** (n / 2) / math.gamma(n / 2 + 1) * R ** n
     pool = mp.get_context("fork").Pool(workers, initializer=_filter_init, initargs=(pb, fd)) if workers > 1 else None
-    take = chunk * max(workers, 1)
+    take = 2 * chunk  # boxes per round: fixed, so that the order of the search is the same for any ``workers``
     try:
         _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take, max_boxes, ball_vol, t0, pool)
     finally:
@@ -497,8 +501,10 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
         Zc, H, inner = Zc[keep], H[keep], inner[keep]
         if not Zc.shape[0]:
             break
-        if time.perf_counter() - t0 > budget_s or out.boxes > max_boxes:
+        timed_out = time.perf_counter() - t0 > budget_s
+        if timed_out or out.boxes >= max_boxes:
             out.exhausted = True
+            out.stopped_by = "time" if timed_out else "boxes"
             out.cap, out.pending = cap, (Zc, H)
             out.left_fraction = float(np.sum(np.prod(2 * H, axis=1)) / ball_vol)
             out.level = min(cap, float(np.min(inner)))
@@ -506,7 +512,7 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
         # one dyadic shell at a time (|z|^2 within a factor 4 of the nearest box), at least a chunk and
         # at most ``take`` boxes: the proved level then grows steadily until the budget runs out
         near = int(np.sum(inner <= 4.0 * max(float(np.min(inner)), rho)))
-        size = min(max(near, chunk), take)
+        size = min(max(near, chunk), take, max_boxes - out.boxes)
         if Zc.shape[0] > size:
             sel = np.argpartition(inner, size)[:size]
             mask = np.zeros(Zc.shape[0], dtype=bool)
@@ -514,11 +520,12 @@ def _search_loop(pb, q, fd, out, Zc, H, cap, rho, budget_s, min_rel, chunk, take
             zc, h, Zc, H = Zc[mask], H[mask], Zc[~mask], H[~mask]
         else:
             zc, h, Zc, H = Zc, H, np.zeros((0, n)), np.zeros((0, n))
-        if pool is not None and zc.shape[0] > chunk:
-            parts = pool.map(_filter_chunk, [(zc[a:a + chunk], h[a:a + chunk]) for a in range(0, zc.shape[0], chunk)])
-            U, centre, share = (np.concatenate([p[k] for p in parts]) for k in range(3))
-        else:
-            U, centre, share = _float_bound(pb, fd, zc, h, loss=True)
+        pieces = [(zc[a:a + chunk], h[a:a + chunk]) for a in range(0, zc.shape[0], chunk)]
+        if pool is not None and len(pieces) > 1:
+            parts = pool.map(_filter_chunk, pieces)
+        else:  # the same pieces as the workers get, so that the arithmetic is the same
+            parts = [_float_bound(pb, fd, z, hh, loss=True) for z, hh in pieces]
+        U, centre, share = (np.concatenate([p[k] for p in parts]) for k in range(3))
         out.boxes += zc.shape[0]
         ok = U < 0.0
         out.proved_zc.append(zc[ok])
