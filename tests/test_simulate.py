@@ -206,3 +206,105 @@ def test_unwrapped_max_would_differ():
     rng = np.random.default_rng(0)
     x = rng.uniform(-1.5, 1.5, 2000)
     assert any(float(np.abs(x[i:i + 1]).max()) != _full(x[i:i + 1]) for i in range(x.size))
+
+
+# --- the recorded loop's in-loop peaks (analysis.sim.loop.track_peak, analysis.sim.metrics.metrics_from_record) --
+
+from numba import njit  # noqa: E402
+
+from analysis.sim.loop import track_abs_max, track_peak  # noqa: E402
+from analysis.sim.metrics import PEAK_CANDIDATE_TOL, metrics_from_record, metrics_from_series  # noqa: E402
+
+
+@njit(cache=False)
+def _fold(d, s, capacity):
+    """The loop's bookkeeping over one hitch's series ``d`` (rad) and ``d_sat`` series ``s``."""
+    peak = np.zeros((3, 2))
+    near = np.empty((2, capacity))
+    count = np.zeros(2, dtype=np.int64)
+    for k in range(d.shape[0]):
+        track_peak(peak, near, count, 1, d[k])
+        track_abs_max(peak, 1, s[k])
+    return peak, near, count
+
+
+_ANGLES = st.one_of(st.floats(-1.6, 1.6), st.floats(-7.0, 7.0), st.floats(allow_nan=True, allow_infinity=True),
+                    st.sampled_from([0.0, -0.0, math.pi, -math.pi, math.pi - 1e-7, 0.5, -0.5, 0.5 + 1e-10,
+                                     0.5 - 1e-10, -0.5 - 5e-10]))
+
+
+#: Values a few tenths of the candidate tolerance apart, of both signs: overflow, pruning and recovery.
+_BAND = st.sampled_from([sign * (0.5 + k * 3e-10) for sign in (1.0, -1.0) for k in range(-4, 5)] + [0.0, 0.25])
+
+
+@settings(max_examples=600, deadline=None)
+@given(st.one_of(arrays(np.float64, st.integers(1, 300), elements=_ANGLES),
+                 arrays(np.float64, st.integers(1, 40), elements=_BAND)), st.integers(1, 6), st.data())
+def test_in_loop_peaks_give_the_series_metrics_bit_for_bit(d, capacity, data):
+    """Fuzzed series (repeats within 1e-9 of the peak, NaN, inf, the +-pi cut) and tiny candidate buffers (overflow
+    and recovery): the metrics from the in-loop peaks equal those of the whole series, bit for bit."""
+    s = data.draw(arrays(np.float64, d.shape[0], elements=_ANGLES))
+    state = np.zeros((d.shape[0], 4))
+    state[:, 2] = d  # theta_0 - theta_1 = d exactly
+    d_sat = np.column_stack([np.zeros(d.shape[0]), s])
+    e_y = np.zeros(d.shape[0])
+    peak, near, count = _fold(d, s, capacity)
+    with np.errstate(invalid="ignore"):  # sin/cos of +-inf: NaN, as intended
+        got = metrics_from_record(e_y, state, peak, near, count, 1.0, 2.0, "completed", 0.02)
+        want = metrics_from_series(e_y, state, d_sat, 1.0, 2.0, "completed", 0.02)
+    assert np.array_equal(got.psi_max_deg, want.psi_max_deg, equal_nan=True)
+    assert np.array_equal(got.saturation_residual_max, want.saturation_residual_max, equal_nan=True)
+    # the bookkeeping itself (the wrap is monotone in practice, so the metrics alone would not see a lost
+    # candidate): whenever the buffer is complete it holds exactly the samples within the tolerance of the peak
+    top = float(np.abs(d).max())
+    assert np.array_equal(peak[0, 1], top, equal_nan=True)
+    if count[1] >= 0 and math.isfinite(top):
+        band = d[np.abs(d) >= top - PEAK_CANDIDATE_TOL]
+        assert np.array_equal(np.sort(near[1, :count[1]]), np.sort(band))
+
+
+def test_in_loop_peaks_on_recorded_runs_and_the_wrap_matters():
+    """Every built-in path and controller, N = 2 and 3: simulate's metrics (in-loop peaks) equal metrics_from_series
+    on the recorded series exactly. The check can fail: the unwrapped peak alone differs in the last bits on some
+    of these runs, so a metrics_from_record that skipped the candidates' wrap would be caught here."""
+    from analysis.config.params import load_config
+
+    unwrapped_differs = 0
+    for N in (2, 3):
+        cfg = load_config(trailers=N)
+        for path in ("straight", "s-curve", "circular", "figure-eight"):
+            for controller in ("bsrvh", "bsrvh-ff", "dse", "curv", "lqr"):
+                r = simulate(cfg, path, controller)
+                p = r.setup.path
+                want = metrics_from_series(r.e_y, r.state, r.d_sat, p.s[r.j[-1]], p.length, r.metrics.status,
+                                           r.setup.dt)
+                assert r.metrics == want, (N, path, controller)
+                th = r.state[:, 2:]
+                raw = tuple(float(v) for v in np.degrees(np.abs(th[:, :-1] - th[:, 1:]).max(axis=0)))
+                unwrapped_differs += raw != r.metrics.psi_max_deg
+    assert unwrapped_differs > 0
+
+
+def test_single_kernel_is_the_loop_bit_for_bit():
+    """The parallel-pipeline wrapper that run() uses (no parfor, no thread) records exactly what the plain loop
+    records, on the figure-eight with every controller."""
+    from analysis.config.params import load_config
+    from analysis.sim.loop import Series, run, step_loop
+    from analysis.sim.simulate import _stop
+
+    cfg = load_config()
+    for controller in ("bsrvh", "bsrvh-ff", "dse", "curv", "lqr"):
+        setup = make_setup(cfg, "figure-eight", controller)
+        stop = _stop(setup)
+        m, ref = setup.model, setup.reference
+        s0 = default_initial_state(setup)
+        a, b = Series.empty(stop.kmax, setup.N), Series.empty(stop.kmax, setup.N)
+        plain = step_loop(Series, ref.exact, m.rate_limited, setup.command.active, stop.fixed, m.sensed, m.varying,
+                          m.slipping)
+        out_a = plain(m, ref, stop, setup.command, setup.cparams, s0, 0.0, a, 0)
+        out_b = run(m, ref, stop, setup.command, setup.cparams, s0, 0.0, b)
+        k = out_a[1]
+        assert out_b[1] == k and np.array_equal(out_a[0], out_b[0]) and out_a[2:] == out_b[2:]
+        for name, x, y in zip(Series._fields, a, b):
+            same = np.array_equal(x[:k], y[:k]) if x.shape[0] == stop.kmax else np.array_equal(x, y)
+            assert same, (controller, name)

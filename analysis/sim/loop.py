@@ -59,19 +59,22 @@ from __future__ import annotations
 import functools
 import math
 import types
+import warnings
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
+from numba.core.errors import NumbaPerformanceWarning
 
 from analysis.model.controllers import control
 from analysis.model.coordinates import project
 from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknifed, nearest_in_window, \
     reference_point, scratch, sin_psi, steer, wrap
+from analysis.sim.metrics import PEAK_CANDIDATE_TOL
 
 __all__ = ["BatchOut", "COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING",
            "Reference", "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "metrics_record", "run", "run_batch",
-           "step_loop", "trace"]
+           "single_kernel", "step_loop", "trace", "track_abs_max", "track_peak"]
 
 #: Status codes of :func:`run` (names in :data:`analysis.sim.metrics.STATUS_NAMES`).
 RUNNING, COMPLETED, JACKKNIFE, TIMEOUT = 0, 1, 2, 3
@@ -215,7 +218,9 @@ PLAIN = Command(1.0, 0.0, 0, False)
 class Series(NamedTuple):
     """Full time series, row ``k`` = sample ``k``: ``state`` (K, N+3), ``cmd`` and ``delta`` (K,) rad,
     ``err`` (K, 3) ``[e_y (m), e_theta, e_h (rad)]``, ``stage`` (K, 5, N+1) controller diagnostics,
-    ``j`` (K,) reference index, ``vel`` (K, N+1) axle speeds m/s."""
+    ``j`` (K,) reference index, ``vel`` (K, N+1) axle speeds m/s; and the peaks kept as the loop runs
+    (:func:`track_peak`, :func:`track_abs_max`, read by :func:`analysis.sim.metrics.metrics_from_record`):
+    ``peak`` (3, N+1), ``near`` (N+1, C) and ``count`` (N+1,)."""
 
     state: np.ndarray
     cmd: np.ndarray
@@ -224,12 +229,17 @@ class Series(NamedTuple):
     stage: np.ndarray
     j: np.ndarray
     vel: np.ndarray
+    peak: np.ndarray
+    near: np.ndarray
+    count: np.ndarray
 
     @classmethod
-    def empty(cls, kmax: int, n: int) -> Series:
-        """Room for ``kmax`` samples of a chain with ``n`` trailers."""
+    def empty(cls, kmax: int, n: int, candidates: int = 16) -> Series:
+        """Room for ``kmax`` samples of a chain with ``n`` trailers, and ``candidates`` near-peak hitch angles
+        per hitch (more fall back to a pass over the series)."""
         return cls(np.empty((kmax, n + 3)), np.empty(kmax), np.empty(kmax), np.empty((kmax, 3)),
-                   np.empty((kmax, 5, n + 1)), np.empty(kmax, dtype=np.int64), np.empty((kmax, n + 1)))
+                   np.empty((kmax, 5, n + 1)), np.empty(kmax, dtype=np.int64), np.empty((kmax, n + 1)),
+                   np.zeros((3, n + 1)), np.zeros((n + 1, candidates)), np.zeros(n + 1, dtype=np.int64))
 
 
 class Metrics(NamedTuple):
@@ -269,6 +279,55 @@ class BatchOut(NamedTuple):
         """Outputs of ``B`` runs of a chain with ``n`` trailers."""
         return cls(np.empty(B, dtype=np.int64), np.empty(B, dtype=np.int64), np.empty(B), np.empty((B, n)),
                    np.empty((B, n)), np.empty(B, dtype=np.int64), np.empty((B, n + 3)), np.empty(B))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def track_peak(peak: np.ndarray, near: np.ndarray, count: np.ndarray, i: int, d: float) -> None:
+    """Fold hitch ``i``'s unwrapped angle ``d = theta_{i-1} - theta_i`` (rad) of one sample into the peaks.
+
+    ``peak[0, i]`` is the largest ``|d|`` so far (NaN once a NaN came, as numpy's ``max``); ``near[i, :count[i]]``
+    are the samples within :data:`~analysis.sim.metrics.PEAK_CANDIDATE_TOL` of it, pruned when it grows, so at
+    the end they are every sample within that tolerance of the final peak. When more than ``near.shape[1]``
+    are needed, ``count[i] = -1`` and ``peak[2, i]`` keeps the largest ``|d|`` that did not fit; a later peak
+    beyond that by more than the tolerance makes the stored ones complete again.
+    """
+    a = abs(d)
+    top = peak[0, i]
+    if top != top:  # a NaN came: the metrics are computed from the series
+        return
+    m = count[i]
+    if not (a <= top):  # a new peak, or a NaN
+        peak[0, i] = a
+        if a != a:
+            return
+        lo = a - PEAK_CANDIDATE_TOL
+        if m < 0 and peak[2, i] < lo:  # every sample that did not fit is now out of the band
+            m = near.shape[1]
+        if m >= 0:
+            kept = 0
+            for c in range(m):
+                if abs(near[i, c]) >= lo:
+                    near[i, kept] = near[i, c]
+                    kept += 1
+            m = kept
+    elif a < top - PEAK_CANDIDATE_TOL:
+        return
+    if m < 0 or m >= near.shape[1]:
+        count[i] = -1
+        if not (a <= peak[2, i]):
+            peak[2, i] = a
+        return
+    near[i, m] = d
+    count[i] = m + 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def track_abs_max(peak: np.ndarray, i: int, x: float) -> None:
+    """``peak[1, i] = max(peak[1, i], |x|)``, NaN once a NaN came (numpy's ``max``)."""
+    a = abs(x)
+    top = peak[1, i]
+    if top == top and not (a <= top):
+        peak[1, i] = a
 
 
 @njit(cache=True, error_model="numpy")
@@ -331,7 +390,12 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
         ps = ref.s
         pk = ref.kappa
         if full:
-            r_state, r_cmd, r_delta, r_err, r_stage, r_j, r_vel = rec
+            r_state, r_cmd, r_delta, r_err, r_stage, r_j, r_vel, r_peak, r_near, r_count = rec
+            for i in range(L.shape[0]):  # a record may be reused: the peaks start afresh
+                r_peak[0, i] = 0.0
+                r_peak[1, i] = 0.0
+                r_peak[2, i] = 0.0
+                r_count[i] = 0
         elif metrics:
             r_sum, r_cmin, r_sat, r_dsat = rec
         else:
@@ -410,6 +474,9 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
                         r_stage[k, row, i] = stage[row, i]
                     r_vel[k, i] = vel[i]
                 r_j[k] = j
+                for i in range(1, n + 1):  # the peaks of the metrics (metrics_from_record), as numpy takes them
+                    track_peak(r_peak, r_near, r_count, i, state[1 + i] - state[2 + i])
+                    track_abs_max(r_peak, i, stage[3, i])
             elif metrics:
                 r_sum[0] += errs[0] * errs[0]
                 for i in range(1, n + 1):
@@ -454,9 +521,41 @@ def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.
         ``(state, k, status, j, delta)``: the final state (a new array), the number of recorded samples, the
         status code, the last reference index and the last steering angle applied in an Euler step (rad).
     """
-    loop = step_loop(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed, model.varying,
-                     model.slipping)
+    loop = single_kernel(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed,
+                         model.varying, model.slipping)
     return loop(model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
+
+
+@functools.lru_cache(maxsize=None)
+def single_kernel(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False,
+                  varying: bool = False, slipping: bool = False):
+    """:func:`step_loop`'s loop for one run, inlined into a function compiled on numba's parallel pipeline.
+
+    The body holds no ``prange`` and no array expression numba could parallelise (every parallel transform is
+    off), so no parfor is created and no thread is started: the loop runs in the calling thread. The parallel
+    pipeline alone makes it faster, and its results are the same bit for bit: the figure-eight run with full
+    recording, 353 against 292 ns per step (idle machine, best of 15, three interleaved rounds), every record
+    array ``np.array_equal`` (``tests/test_simulate.py``). Memoised: each combination compiles once.
+    """
+    flags = (record, bool(exact), bool(rate_limited), bool(scaled), bool(fixed), bool(sensed), bool(varying),
+             bool(slipping))
+
+    def single(model, ref, stop, command, cparams, state0, delta0, rec, index):
+        return inlined_loop(model, ref, stop, command, cparams, state0, delta0, rec, index + 0 * len(flags))
+
+    # the loop as a global of its own namespace, as in batch_kernel: a closure over a dispatcher misses the cache
+    namespace = dict(globals(), inlined_loop=step_loop(*flags))
+    fn = types.FunctionType(single.__code__, namespace, single.__name__, single.__defaults__, single.__closure__)
+    fn.__qualname__ = single.__qualname__
+    return njit(cache=True, error_model="numpy", parallel=_NO_PARALLEL_TRANSFORMS)(fn)
+
+
+#: numba's parallel pipeline with every transform off (:func:`single_kernel`).
+_NO_PARALLEL_TRANSFORMS = dict(comprehension=False, prange=False, inplace_binop=False, reduction=False, setitem=False,
+                               numpy=False, stencil=False, fusion=False)
+# the pipeline then says, correctly, that it parallelised nothing: that is the intent
+warnings.filterwarnings("ignore", message="(?s).*no transformation for parallel execution was possible",
+                        category=NumbaPerformanceWarning)
 
 
 @functools.lru_cache(maxsize=None)

@@ -17,8 +17,8 @@ import numpy as np
 
 from analysis.model.kernel import wrap_angles
 
-__all__ = ["RunMetrics", "STATUS_NAMES", "SteeringChatter", "metrics_from_series", "oscillation_decay_rate",
-           "steering_chatter"]
+__all__ = ["PEAK_CANDIDATE_TOL", "RunMetrics", "STATUS_NAMES", "SteeringChatter", "metrics_from_record",
+           "metrics_from_series", "oscillation_decay_rate", "steering_chatter"]
 
 #: Status codes of the compiled loops.
 STATUS_NAMES = {0: "running", 1: "completed", 2: "jackknife", 3: "timeout"}
@@ -80,30 +80,60 @@ def metrics_from_series(e_y: np.ndarray, state: np.ndarray, d_sat: np.ndarray, s
     """
     th = state[:, 2:]
     dpsi = th[:, :-1] - th[:, 1:]
+    return _run_metrics(e_y, [_abs_wrapped_max(dpsi[:, i]) for i in range(dpsi.shape[1])],
+                        np.abs(d_sat[:, 1:]).max(axis=0), s_reached, s_total, status, dt)
+
+
+def metrics_from_record(e_y: np.ndarray, state: np.ndarray, peak: np.ndarray, near: np.ndarray, count: np.ndarray,
+                        s_reached: float, s_total: float, status: str, dt: float) -> RunMetrics:
+    """:func:`metrics_from_series` from the peaks the recorded loop kept as it ran, bit for bit the same.
+
+    ``peak`` (3, N+1): row 0 the largest ``|theta_{i-1} - theta_i|`` (unwrapped), row 1 the largest ``|d_i,sat|``
+    (rad/s), row 2 the loop's own bookkeeping; ``near`` (N+1, C) the ``count[i]`` samples of
+    ``theta_{i-1} - theta_i`` within :data:`PEAK_CANDIDATE_TOL` of the largest (``count[i] = -1``: more than
+    ``C``) (:func:`analysis.sim.loop.track_peak`). Column 0 is unused.
+    Only those candidates are wrapped (:func:`_abs_wrapped_max`'s rule); a hitch whose candidates overflowed,
+    whose peak is NaN or lies near the +-pi cut is computed from the whole series, as there. ``e_y`` and
+    ``state`` hold the run's ``n`` samples. This saves the two passes over the series (about 90 ns per step of
+    the figure-eight run).
+    """
+    psi = []
+    for i in range(1, peak.shape[1]):
+        top = float(peak[0, i])
+        if count[i] < 0 or not top < _NO_WRAP_BELOW:
+            psi.append(_abs_wrapped_max(state[:, 1 + i] - state[:, 2 + i]))
+            continue
+        cand = near[i, :count[i]]
+        psi.append(float(np.abs(wrap_angles(cand[np.abs(cand) >= top - PEAK_CANDIDATE_TOL])).max()))
+    return _run_metrics(e_y, psi, peak[1, 1:], s_reached, s_total, status, dt)
+
+
+def _run_metrics(e_y, psi_max_rad, dsat_max, s_reached, s_total, status, dt) -> RunMetrics:
     n = int(e_y.size)
     return RunMetrics(
         status=status,
         rmse_y_m=float(np.sqrt(np.mean(e_y ** 2))),
-        psi_max_deg=tuple(float(np.degrees(_abs_wrapped_max(dpsi[:, i]))) for i in range(dpsi.shape[1])),
+        psi_max_deg=tuple(float(np.degrees(v)) for v in psi_max_rad),
         completion_pct=float(s_reached / s_total * 100.0),
         duration_s=float(n * dt),
         steps=n,
-        saturation_residual_max=tuple(float(v) for v in np.abs(d_sat[:, 1:]).max(axis=0)),
+        saturation_residual_max=tuple(float(v) for v in dsat_max),
     )
 
 
 #: Below this |d| (rad) the wrap ``atan2(sin d, cos d)`` is ``|d|`` to within 1e-15 rad, far inside
-#: :data:`_CANDIDATE_TOL`; at and above it (a hitch angle near the +-pi cut) every sample is wrapped.
+#: :data:`PEAK_CANDIDATE_TOL`; at and above it (a hitch angle near the +-pi cut) every sample is wrapped.
 _NO_WRAP_BELOW = np.pi - 1e-6
 #: Samples within this (rad) of the largest ``|d|`` are wrapped and compared; the wrap moves ``|d|`` by ~1e-15.
-_CANDIDATE_TOL = 1e-9
+#: The recorded loop keeps the same candidates as it runs (:func:`analysis.sim.loop.track_peak`).
+PEAK_CANDIDATE_TOL = 1e-9
 
 
 def _abs_wrapped_max(d: np.ndarray) -> float:
     """``max |wrap(d)|`` (rad), bit for bit, wrapping only the samples that can hold the maximum.
 
     Wrapping every sample (three transcendental functions each) cost about 90 ns per step of a recorded run.
-    Below :data:`_NO_WRAP_BELOW` the wrap changes ``|d|`` by far less than :data:`_CANDIDATE_TOL`, so the
+    Below :data:`_NO_WRAP_BELOW` the wrap changes ``|d|`` by far less than :data:`PEAK_CANDIDATE_TOL`, so the
     largest wrapped value is among the samples within that tolerance of ``max |d|``; those are wrapped with the
     same numpy function, so the result is the full computation's (``tests/test_simulate.py`` compares both).
     """
@@ -111,7 +141,7 @@ def _abs_wrapped_max(d: np.ndarray) -> float:
     top = float(a.max()) if a.size else 0.0
     if not top < _NO_WRAP_BELOW:  # near the cut, or not finite: wrap everything, as before
         return float(np.abs(wrap_angles(d)).max())
-    return float(np.abs(wrap_angles(d[a >= top - _CANDIDATE_TOL])).max())
+    return float(np.abs(wrap_angles(d[a >= top - PEAK_CANDIDATE_TOL])).max())
 
 
 @dataclass(frozen=True)

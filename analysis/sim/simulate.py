@@ -43,7 +43,7 @@ from analysis.model.controllers.bsrvh import gains_end
 from analysis.model.kernel import wrap_angles
 from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, SPEED_PROFILES, TIMEOUT, BatchOut, Command, \
     Model, Reference, Series, Stop, run, run_batch
-from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_series, steering_chatter
+from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_record, steering_chatter
 from analysis.config.params import Config
 from analysis.errors import ConfigError
 from analysis.config.paths import ReferencePath
@@ -320,8 +320,8 @@ def simulate(cfg: Config, path: ReferencePath | str, controller: str = "bsrvh", 
         e_y=rec.err[:k, 0], e_theta=rec.err[:k, 1], e_h=rec.err[:k, 2], theta_dot_d=st[:, 0], psi_d=st[:, 1],
         z=st[:, 2], d_sat=st[:, 3], e_psi=st[:, 4], j=rec.j[:k], vel=rec.vel[:k],
     )
-    metrics = metrics_from_series(res["e_y"], res["state"], res["d_sat"], p.s[res["j"][-1]], p.length,
-                                  STATUS_NAMES[status], setup.dt)
+    metrics = metrics_from_record(res["e_y"], res["state"], rec.peak, rec.near, rec.count, p.s[res["j"][-1]],
+                                  p.length, STATUS_NAMES[status], setup.dt)
     return SimResult(metrics=metrics, **res)
 
 
