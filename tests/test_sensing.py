@@ -321,3 +321,33 @@ def test_steering_delay_whole_steps_accepted():
     """Whole multiples of dt are accepted, including ones not exact in binary (0.1 / 0.02 = 5.000000000000001)."""
     for delay in (0.0, 0.02, 0.1, 0.46, 10.0):
         assert load_config().with_overrides({"actuator": {"steering_delay_s": delay}}).actuator.steering_delay_s == delay
+
+
+# --- the interleaved order of the batch (analysis.sim.batch.interleaved_order) -----------------------------------
+
+
+def test_batch_does_not_depend_on_the_thread_count(robust):
+    """The noisy batch on one thread (runs in index order) and on two (every other run per thread): bit-identical."""
+    import numba
+
+    cfg = sensed(robust, 3, noise_hitch_deg=0.2, noise_pos_m=0.005)
+    two = batch(cfg)
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        one = batch(cfg)
+    finally:
+        numba.set_num_threads(before)
+    assert same(one, two)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 500), st.integers(1, 8))
+def test_interleaved_order_is_a_cyclic_permutation(B, T):
+    """Every run once; each thread's contiguous block of prange holds runs t, t + T, t + 2T, ..."""
+    from analysis.sim.batch import interleaved_order
+
+    order = interleaved_order(B, T)
+    assert sorted(order.tolist()) == list(range(B))
+    assert all(np.all(np.diff(order[order % T == t]) == T) for t in range(T))
+    assert np.all(np.diff(order % T) >= 0)  # thread by thread

@@ -29,16 +29,16 @@ The data are small NamedTuples of arrays and scalars (:class:`Model`, :class:`Re
 source for a combination of them (numba prunes the other branches before typing, so every
 specialisation is as small and as fast as a hand-written loop), and :func:`run` picks the
 specialisation from the tuples' flags. In use: the full series of one run
-(:func:`analysis.sim.simulate.simulate`), the metrics of the parallel batch (:func:`run_batch`, with the
-loop inlined into the ``prange`` body: a call per run instead costs ~8 % per step there, measured), and
-:func:`trace`, the fixed-step driver of the margin cross-check and of the CVODES comparison.
+(:func:`analysis.sim.simulate.simulate`, through :func:`single_kernel`), the metrics of the parallel batch
+(:func:`analysis.sim.batch.run_batch`, the loop inlined into its ``prange`` body), and :func:`trace`, the
+fixed-step driver of the margin cross-check and of the CVODES comparison.
 
 numba caveats: a tuple's array read inside the loop costs a reference-count update (an atomic
 operation) per access, so the loop takes every array out of its tuples once, before the loop. Inside a
 ``prange`` body numba's dead-code elimination drops a write into an array it cannot trace to a function
 argument (one reached through a tuple: numba issues #5872, #7135) unless the array is read or written
-again later; the record arrays are written on every step of the loop, and :func:`run_batch` passes its
-outputs as separate arguments (``tests/test_simulate.py`` checks that the batch equals the single runs).
+again later; the record arrays are written on every step of the loop, and
+:func:`~analysis.sim.batch.run_batch` passes its outputs as separate arguments.
 
 Examples
 --------
@@ -63,7 +63,7 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numba.core.errors import NumbaPerformanceWarning
 
 from analysis.model.controllers import control
@@ -72,9 +72,9 @@ from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknife
     reference_point, scratch, sin_psi, steer, wrap
 from analysis.sim.metrics import PEAK_CANDIDATE_TOL
 
-__all__ = ["BatchOut", "COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING",
-           "Reference", "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "metrics_record", "run", "run_batch",
-           "single_kernel", "step_loop", "trace", "track_abs_max", "track_peak"]
+__all__ = ["COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING", "Reference",
+           "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "run", "single_kernel", "step_loop", "trace",
+           "track_abs_max", "track_peak"]
 
 #: Status codes of :func:`run` (names in :data:`analysis.sim.metrics.STATUS_NAMES`).
 RUNNING, COMPLETED, JACKKNIFE, TIMEOUT = 0, 1, 2, 3
@@ -260,27 +260,6 @@ class Trace(NamedTuple):
     delta: np.ndarray
 
 
-class BatchOut(NamedTuple):
-    """Per run ``b`` of :func:`run_batch`: status code, samples, sum of ``e_y^2`` (m^2), largest ``|psi_i|``
-    (B, N) rad, largest ``|d_i,sat|`` (B, N) rad/s, last reference index, final state (B, N+3) and last
-    applied steering (rad)."""
-
-    status: np.ndarray
-    steps: np.ndarray
-    sum_ey2: np.ndarray
-    psi_max: np.ndarray
-    dsat_max: np.ndarray
-    j: np.ndarray
-    state: np.ndarray
-    delta: np.ndarray
-
-    @classmethod
-    def empty(cls, B: int, n: int) -> BatchOut:
-        """Outputs of ``B`` runs of a chain with ``n`` trailers."""
-        return cls(np.empty(B, dtype=np.int64), np.empty(B, dtype=np.int64), np.empty(B), np.empty((B, n)),
-                   np.empty((B, n)), np.empty(B, dtype=np.int64), np.empty((B, n + 3)), np.empty(B))
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def track_peak(peak: np.ndarray, near: np.ndarray, count: np.ndarray, i: int, d: float) -> None:
     """Fold hitch ``i``'s unwrapped angle ``d = theta_{i-1} - theta_i`` (rad) of one sample into the peaks.
@@ -328,12 +307,6 @@ def track_abs_max(peak: np.ndarray, i: int, x: float) -> None:
     top = peak[1, i]
     if top == top and not (a <= top):
         peak[1, i] = a
-
-
-@njit(cache=True, error_model="numpy")
-def metrics_record(n: int) -> Metrics:
-    """Fresh :class:`Metrics` for a chain with ``n`` trailers (callable from compiled code)."""
-    return Metrics(np.zeros(1), np.full(n + 1, 2.0), np.zeros(n + 1), np.zeros(n + 1))
 
 
 def arc_reference(kappa: float) -> Reference:
@@ -556,58 +529,6 @@ _NO_PARALLEL_TRANSFORMS = dict(comprehension=False, prange=False, inplace_binop=
 # the pipeline then says, correctly, that it parallelised nothing: that is the intent
 warnings.filterwarnings("ignore", message="(?s).*no transformation for parallel execution was possible",
                         category=NumbaPerformanceWarning)
-
-
-@functools.lru_cache(maxsize=None)
-def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = False, slipping: bool = False):
-    """The parallel batch over runs for a command line (``Command.active``), sensing (``Model.sensed``) and speed
-    (``Model.varying``) option.
-
-    Path reference, Eq. (28) and completion / timeout / jackknife termination; the loop is inlined into the
-    ``prange`` body (module docstring). Memoised: each combination compiles once.
-    """
-    flags = (bool(scaled), bool(sensed), bool(varying), bool(slipping))
-
-    def batch(model, ref, stop, command, cparams, states0, deltas0, o_status, o_steps, o_sum, o_psi, o_dsat, o_j,
-              o_state, o_delta):
-        # outputs as separate arguments: writes into a tuple's arrays would be dropped here (module docstring)
-        n = model.L.shape[0] - 1 + 0 * len(flags)  # `flags` is the closure cell that keys numba's cache
-        for b in prange(states0.shape[0]):
-            cp = cparams[b] if cparams.shape[0] > 1 else cparams[0]
-            rec = metrics_record(n)
-            last, k, status, j, d_last = metrics_loop(model, ref, stop, command, cp, states0[b], deltas0[b], rec, b)
-            o_status[b] = status
-            o_steps[b] = k
-            o_sum[b] = rec.sum_ey2[0]
-            for i in range(1, n + 1):
-                o_psi[b, i - 1] = math.atan2(abs(rec.s_at[i]), rec.c_min[i])
-            o_dsat[b, :] = rec.dsat_max[1:]
-            o_j[b] = j
-            o_state[b, :] = last
-            o_delta[b] = d_last
-
-    # The inlined loop is a *global* of this function, in its own namespace per combination, and the closure holds
-    # only the flags: numba keys its on-disk cache on the pickled closure cells, and a dispatcher pickles with a
-    # per-process random id, so a closure over the loop missed the cache in every new process (it recompiled the
-    # batch, about 5 s, and appended one more entry to the cache index each time).
-    namespace = dict(globals(), metrics_loop=step_loop(Metrics, False, True, *flags[:1], False, *flags[1:]))
-    fn = types.FunctionType(batch.__code__, namespace, batch.__name__, batch.__defaults__, batch.__closure__)
-    fn.__qualname__ = batch.__qualname__
-    return njit(cache=True, parallel=True, error_model="numpy")(fn)
-
-
-def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, states0: np.ndarray,
-              deltas0: np.ndarray, out: BatchOut, command: Command = PLAIN) -> None:
-    """:func:`run` with :class:`Metrics` for every row ``b`` of ``states0`` (B, N+3) and ``deltas0`` (B,), in
-    parallel, into ``out`` (:class:`BatchOut`).
-
-    ``cparams`` (B, P) or (1, P): one parameter row per run or one for all. Path reference, Eq. (28) and
-    completion / timeout / jackknife termination only; ``command`` may delay the steering.
-    """
-    if ref.exact or not model.rate_limited or stop.fixed:
-        raise ValueError("run_batch: path reference, rate-limited actuator and completion / timeout termination only")
-    batch_kernel(command.active, model.sensed, model.varying, model.slipping)(model, ref, stop, command, cparams,
-                                                                              states0, deltas0, *out)
 
 
 def trace(model: Model, ref: Reference, cparams: np.ndarray, state0: np.ndarray, steps: int,

@@ -41,8 +41,9 @@ from analysis.config.feasibility import InfeasiblePathWarning, infeasibility_war
 from analysis.model.controllers import controller_spec
 from analysis.model.controllers.bsrvh import gains_end
 from analysis.model.kernel import wrap_angles
-from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, SPEED_PROFILES, TIMEOUT, BatchOut, Command, \
-    Model, Reference, Series, Stop, run, run_batch
+from analysis.sim.batch import BatchOut, run_batch
+from analysis.sim.loop import COMPLETED, JACKKNIFE, PLAIN, RUNNING, SPEED_PROFILES, TIMEOUT, Command, Model, \
+    Reference, Series, Stop, run
 from analysis.sim.metrics import STATUS_NAMES, RunMetrics, SteeringChatter, metrics_from_record, steering_chatter
 from analysis.config.params import Config
 from analysis.errors import ConfigError
