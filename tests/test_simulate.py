@@ -286,8 +286,9 @@ def test_in_loop_peaks_on_recorded_runs_and_the_wrap_matters():
 
 
 def test_single_kernel_is_the_loop_bit_for_bit():
-    """The parallel-pipeline wrapper that run() uses (no parfor, no thread) records exactly what the plain loop
-    records, on the figure-eight with every controller."""
+    """What run() uses, the parallel-pipeline wrapper (no parfor, no thread) around the loop compiled for one
+    controller (control_for(code)), records exactly what the plain loop dispatching on the run-time code records,
+    on the figure-eight with every controller."""
     from analysis.config.params import load_config
     from analysis.sim.loop import Series, run, step_loop
     from analysis.sim.simulate import _stop
@@ -300,7 +301,7 @@ def test_single_kernel_is_the_loop_bit_for_bit():
         s0 = default_initial_state(setup)
         a, b = Series.empty(stop.kmax, setup.N), Series.empty(stop.kmax, setup.N)
         plain = step_loop(Series, ref.exact, m.rate_limited, setup.command.active, stop.fixed, m.sensed, m.varying,
-                          m.slipping)
+                          m.slipping, -1)
         out_a = plain(m, ref, stop, setup.command, setup.cparams, s0, 0.0, a, 0)
         out_b = run(m, ref, stop, setup.command, setup.cparams, s0, 0.0, b)
         k = out_a[1]
@@ -308,3 +309,10 @@ def test_single_kernel_is_the_loop_bit_for_bit():
         for name, x, y in zip(Series._fields, a, b):
             same = np.array_equal(x[:k], y[:k]) if x.shape[0] == stop.kmax else np.array_equal(x, y)
             assert same, (controller, name)
+
+
+def test_control_for_rejects_an_unknown_code():
+    from analysis.model.controllers import control_for
+
+    with pytest.raises(ValueError, match="not a controller code"):
+        control_for(4)

@@ -63,14 +63,15 @@ def metrics_record(n: int) -> Metrics:
 
 
 @functools.lru_cache(maxsize=None)
-def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = False, slipping: bool = False):
-    """The parallel batch over runs for a command line (``Command.active``), sensing (``Model.sensed``) and speed
-    (``Model.varying``) option.
+def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = False, slipping: bool = False,
+                 law: int = -1):
+    """The parallel batch over runs for a command line (``Command.active``), sensing (``Model.sensed``), speed
+    (``Model.varying``) and slip (``Model.slipping``) option and one controller (``law = Model.code``; -1: any).
 
     Path reference, Eq. (28) and completion / timeout / jackknife termination; the loop is inlined into the
     ``prange`` body (module docstring). Memoised: each combination compiles once.
     """
-    flags = (bool(scaled), bool(sensed), bool(varying), bool(slipping))
+    flags = (bool(scaled), bool(sensed), bool(varying), bool(slipping), int(law))
 
     def batch(model, ref, stop, command, cparams, states0, deltas0, order, o_status, o_steps, o_sum, o_psi, o_dsat,
               o_j, o_state, o_delta):
@@ -95,7 +96,7 @@ def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = Fal
     # only the flags: numba keys its on-disk cache on the pickled closure cells, and a dispatcher pickles with a
     # per-process random id, so a closure over the loop missed the cache in every new process (it recompiled the
     # batch, about 5 s, and appended one more entry to the cache index each time).
-    namespace = dict(globals(), metrics_loop=step_loop(Metrics, False, True, *flags[:1], False, *flags[1:]))
+    namespace = dict(globals(), metrics_loop=step_loop(Metrics, False, True, flags[0], False, *flags[1:]))
     fn = types.FunctionType(batch.__code__, namespace, batch.__name__, batch.__defaults__, batch.__closure__)
     fn.__qualname__ = batch.__qualname__
     return njit(cache=True, parallel=True, error_model="numpy")(fn)
@@ -111,7 +112,7 @@ def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, sta
     """
     if ref.exact or not model.rate_limited or stop.fixed:
         raise ValueError("run_batch: path reference, rate-limited actuator and completion / timeout termination only")
-    batch_kernel(command.active, model.sensed, model.varying, model.slipping)(
+    batch_kernel(command.active, model.sensed, model.varying, model.slipping, model.code)(
         model, ref, stop, command, cparams, states0, deltas0, interleaved_order(states0.shape[0]), *out)
 
 

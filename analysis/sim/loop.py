@@ -66,7 +66,7 @@ import numpy as np
 from numba import njit
 from numba.core.errors import NumbaPerformanceWarning
 
-from analysis.model.controllers import control
+from analysis.model.controllers import control_for
 from analysis.model.coordinates import project
 from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknifed, nearest_in_window, \
     reference_point, scratch, sin_psi, steer, wrap
@@ -322,7 +322,7 @@ _RECORDS = (Series, Metrics, Trace)
 
 @functools.lru_cache(maxsize=None)
 def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False,
-              varying: bool = False, slipping: bool = False):
+              varying: bool = False, slipping: bool = False, law: int = -1):
     """The compiled loop for one combination of options (module docstring); memoised.
 
     Parameters
@@ -332,6 +332,9 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
     exact, rate_limited, scaled, fixed, sensed, varying, slipping : bool
         ``Reference.exact``, ``Model.rate_limited``, ``Command.active``, ``Stop.fixed``, ``Model.sensed``,
         ``Model.varying``, ``Model.slipping``.
+    law : int
+        ``Model.code``: the loop compiles that controller alone
+        (:func:`analysis.model.controllers.control_for`); -1 dispatches on ``model.code`` at run time.
 
     Returns
     -------
@@ -345,11 +348,10 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
     full = record is Series
     metrics = record is Metrics
     exact, rate_limited, scaled, fixed, sensed = bool(exact), bool(rate_limited), bool(scaled), bool(fixed), bool(sensed)
-    varying, slipping = bool(varying), bool(slipping)
+    varying, slipping, law = bool(varying), bool(slipping), int(law)
 
     # The flags above are closure constants: numba prunes every `if` on them before typing. Every array
     # is taken out of its tuple here, once (module docstring).
-    @njit(cache=True, error_model="numpy", inline="always")
     def loop(model, ref, stop, command, cparams, state0, delta0, rec, index):
         L = model.L
         a_off = model.a
@@ -416,7 +418,8 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
                 else:
                     j = nearest_in_window(pos_m[n, 0], pos_m[n, 1], px, py, j, ref.window, ref.step_max)
                     xr, yr, thr = reference_point(pos_m[n, 0], pos_m[n, 1], px, py, pth, j, ref.interpolate)
-                cmd = control(model.code, cparams, meas, pos_m, vel_m, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
+                cmd = control(model.code + 0 * law, cparams, meas, pos_m, vel_m, j, xr, yr, thr, px, py, pth, ps, pk,
+                              v_law, L,
                               model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
             else:
                 if exact:
@@ -424,7 +427,8 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
                 else:
                     j = nearest_in_window(pos[n, 0], pos[n, 1], px, py, j, ref.window, ref.step_max)
                     xr, yr, thr = reference_point(pos[n, 0], pos[n, 1], px, py, pth, j, ref.interpolate)
-                cmd = control(model.code, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk, v_law, L,
+                cmd = control(model.code + 0 * law, cparams, state, pos, vel, j, xr, yr, thr, px, py, pth, ps, pk,
+                              v_law, L,
                               model.reverse, sin_psi_max, model.tan_delta_max, errs, stage)
             if sensed:
                 errs[0] = -math.sin(thr) * (pos[n, 0] - xr) + math.cos(thr) * (pos[n, 1] - yr)
@@ -478,7 +482,12 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             state, nxt = nxt, state  # no copy
             delta_prev = delta
 
-    return loop
+    # the controller as a global of the loop's own namespace (a closure over a dispatcher misses numba's cache;
+    # ``law``, a closure cell read above, keys the cache entry of each specialisation)
+    namespace = dict(globals(), control=control_for(law))
+    fn = types.FunctionType(loop.__code__, namespace, loop.__name__, loop.__defaults__, loop.__closure__)
+    fn.__qualname__ = loop.__qualname__
+    return njit(cache=True, error_model="numpy", inline="always")(fn)
 
 
 def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.ndarray, state0: np.ndarray,
@@ -495,13 +504,13 @@ def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.
         status code, the last reference index and the last steering angle applied in an Euler step (rad).
     """
     loop = single_kernel(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed,
-                         model.varying, model.slipping)
+                         model.varying, model.slipping, model.code)
     return loop(model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
 
 
 @functools.lru_cache(maxsize=None)
 def single_kernel(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False,
-                  varying: bool = False, slipping: bool = False):
+                  varying: bool = False, slipping: bool = False, law: int = -1):
     """:func:`step_loop`'s loop for one run, inlined into a function compiled on numba's parallel pipeline.
 
     The body holds no ``prange`` and no array expression numba could parallelise (every parallel transform is
@@ -511,7 +520,7 @@ def single_kernel(record: type, exact: bool, rate_limited: bool, scaled: bool, f
     array ``np.array_equal`` (``tests/test_simulate.py``). Memoised: each combination compiles once.
     """
     flags = (record, bool(exact), bool(rate_limited), bool(scaled), bool(fixed), bool(sensed), bool(varying),
-             bool(slipping))
+             bool(slipping), int(law))
 
     def single(model, ref, stop, command, cparams, state0, delta0, rec, index):
         return inlined_loop(model, ref, stop, command, cparams, state0, delta0, rec, index + 0 * len(flags))
