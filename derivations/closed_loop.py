@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .cache import memoised
+from .cache import disk_cached, memoised
 
 from .bsrvh import BSRVHLaw, bsrvh_law, sat, xreplace_keep_sat
 
@@ -181,6 +181,7 @@ class SymbolicClosedLoop:
 
 
 @memoised
+@disk_cached
 def closed_loop(N: int, reverse: bool = True, actuator: str = "ideal", feedforward: bool = False,
                 offsets: bool = False, offset_aware: bool = False, speed_mismatch: bool = False,
                 slip: bool = False) -> SymbolicClosedLoop:

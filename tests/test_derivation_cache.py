@@ -105,3 +105,23 @@ def test_cached_steady_turn_equals_a_fresh_derivation(tmp_cache, N, sigma):
     v0, L = chain_symbols(N)
     kin = derive_chain(N)
     assert (v0, L) == (kin.v0, kin.L) and loaded.u_N.free_symbols >= {v0, L[1]} and L[0] in loaded.delta.free_symbols
+
+
+@pytest.mark.parametrize("N, options", [(1, {}), (2, {"feedforward": True, "actuator": "lag"}),
+                                        (2, {"offsets": True, "offset_aware": True, "slip": True})])
+def test_cached_closed_loop_equals_a_fresh_derivation(tmp_cache, N, options):
+    """closed_loop is on disk (ClosedLoop rebuilt it in every process: 1.1-1.4 s at N = 2, most of a warm
+    `linearize --trailers 6`); the entry read back equals the fresh derivation field by field, and its Euler map."""
+    import dataclasses
+
+    from derivations.closed_loop import closed_loop
+
+    fresh = closed_loop.uncached(N, **options)
+    cached = cache.disk_cached(closed_loop.uncached)
+    cached(N, **options)
+    assert len(list(cache.cache_dir().glob(f"closed_loop-N={N}-*.pkl"))) == 1
+    loaded = cached(N, **options)
+    for f in dataclasses.fields(fresh):
+        assert getattr(loaded, f.name) == getattr(fresh, f.name), f.name
+    dt = sp.Symbol("dt", positive=True)
+    assert loaded.euler_map(dt) == fresh.euler_map(dt)
