@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Callable, TypeVar
 
 import sympy as sp
+from sympy.functions.elementary.miscellaneous import MinMaxBase
 
 __all__ = ["cache_dir", "disk_cached", "memoised"]
 
@@ -73,6 +74,36 @@ def memoised(fn: Callable[..., T]) -> Callable[..., T]:
     return wrapper
 
 
+class _Unpickler(pickle.Unpickler):
+    """Rebuilds ``Min`` and ``Max`` without sorting their arguments again.
+
+    sympy pickles an expression as its class and its arguments, and unpickling calls the class. With evaluation
+    off, ``Min`` and ``Max`` still sort their arguments (``ordered``, by ``default_sort_key``), which costs more the
+    larger they are: loading ``closed_loop(6)`` took 4.8 s against 7.7 s to derive it. The arguments were stored
+    in that sorted order, so they are used as they come (``tests/test_derivation_cache.py``: equal to a fresh
+    derivation).
+    """
+
+    def find_class(self, module: str, name: str):
+        cls = super().find_class(module, name)
+        if isinstance(cls, type) and issubclass(cls, MinMaxBase):
+            return _stored_order(cls)
+        return cls
+
+
+@functools.lru_cache(maxsize=None)
+def _stored_order(cls: type) -> type:
+    """A stand-in whose construction returns a ``cls`` (``Min`` or ``Max``) with the arguments as given."""
+
+    class StoredOrder:
+        def __new__(_, *args):
+            obj = sp.Expr.__new__(cls, *args)
+            obj._argset = frozenset(args)  # as MinMaxBase.__new__ sets it
+            return obj
+
+    return StoredOrder
+
+
 def _enabled() -> bool:
     return os.environ.get("BSRVH_SYMPY_CACHE", "1") != "0"
 
@@ -97,7 +128,7 @@ def disk_cached(fn: Callable[..., T]) -> Callable[..., T]:
         path = cache_dir() / f"{key}.pkl"
         try:
             with open(path, "rb") as fh, sp.evaluate(False):
-                return pickle.load(fh)
+                return _Unpickler(fh).load()
         except FileNotFoundError:
             pass
         except Exception:  # corrupt or incompatible entry: derive again and overwrite it

@@ -125,3 +125,20 @@ def test_cached_closed_loop_equals_a_fresh_derivation(tmp_cache, N, options):
         assert getattr(loaded, f.name) == getattr(fresh, f.name), f.name
     dt = sp.Symbol("dt", positive=True)
     assert loaded.euler_map(dt) == fresh.euler_map(dt)
+
+
+def test_min_max_are_rebuilt_in_stored_order():
+    """The cache's unpickler builds Min/Max from their stored (already sorted) arguments without sorting again: the
+    same tree, usable as a fresh one (substitution re-evaluates it); a plain pickle load gives the same."""
+    import io
+
+    x, y, z = sp.symbols("x y z", real=True)
+    fresh = sp.Min(x + y, sp.Max(y, z, 1), 2 * x) + sp.Max(x, -y)
+    data = pickle.dumps(fresh, protocol=pickle.HIGHEST_PROTOCOL)
+    with sp.evaluate(False):
+        loaded = cache._Unpickler(io.BytesIO(data)).load()
+        plain = pickle.loads(data)
+    assert loaded == fresh == plain and sp.srepr(loaded) == sp.srepr(fresh)
+    mins = [e for e in sp.preorder_traversal(loaded) if isinstance(e, (sp.Min, sp.Max))]
+    assert len(mins) == 3 and all(e._argset == frozenset(e.args) for e in mins)
+    assert loaded.subs({x: 1, y: 2, z: 0}) == fresh.subs({x: 1, y: 2, z: 0}) == 3  # min(2, 3, 2) + max(1, -2)
