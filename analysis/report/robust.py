@@ -48,7 +48,7 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
                delay_margin_s=m.delay_margin_s, slowest_decay_1_s=linear_summary(lin)["decay_rate"], zeta_min=zeta)
     out["basin_e_y_m"] = float(simulated_basin(cfg, gain_vector(cfg)[None, :])[0])
     cert = reuse if reuse is not None else certify(cfg, "ct", 0.0,
-                                                   settings=report_proof_settings())
+                                                   settings=report_proof_settings(cfg.N))
     out["proof"] = dict(grade=cert.grade, level=cert.level,
                         e_y_m=cert.extents()["e_y_m"] if cert.level > 0 else 0.0)
     out["stress"] = stress_cases(cfg).rows

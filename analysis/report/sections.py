@@ -549,21 +549,24 @@ def _roa(ctx: Context) -> Section:
     return sec
 
 
-#: Box-count budget of each region-of-attraction proof in the report, so that the report proves the same
-#: levels on any machine and under any load (about 20 s for N = 2 on an idle 2-core machine; a wall-time
-#: budget made the proved level depend on the load: 7.9 against 16.3 um in two builds); ``bsrvh roa
-#: --method interval`` takes ``--boxes`` and ``--budget``.
-REPORT_PROOF_BOXES = 120_000
+#: Box-count budget of each region-of-attraction proof in the report, per N, so that the report proves the same
+#: levels on any machine and under any load (a wall-time budget made the proved level depend on the load: 7.9
+#: against 16.3 um in two builds). Each is about what the former 20 s budget searched on an idle 2-core machine:
+#: 123 528 boxes at N = 2, about 60 000 at N = 3 (5 states: 992 boxes per dyadic shell against 240). Other N
+#: take the N = 3 figure. ``bsrvh roa --method interval`` takes ``--boxes`` and ``--budget``.
+REPORT_PROOF_BOXES = {2: 120_000, 3: 60_000}
 #: Safety limit of each report proof (s): reached only on a machine about 30 times slower than the
 #: reference, and then the certificate says ``budget.stopped_by = "time"`` (not reproducible).
 REPORT_PROOF_SAFETY_S = 600.0
 
 
-def report_proof_settings(max_boxes: int = REPORT_PROOF_BOXES):
-    """The report's :class:`~analysis.config.methods.ProofSettings`: a box-count budget, reproducible."""
+def report_proof_settings(N: int, share: float = 1.0):
+    """The report's :class:`~analysis.config.methods.ProofSettings` for ``N`` trailers: ``share`` of the box-count
+    budget :data:`REPORT_PROOF_BOXES`, reproducible."""
     from analysis.config.methods import ProofSettings
 
-    return ProofSettings(max_boxes=max_boxes, budget_s=REPORT_PROOF_SAFETY_S)
+    boxes = REPORT_PROOF_BOXES.get(N, REPORT_PROOF_BOXES[3])
+    return ProofSettings(max_boxes=int(boxes * share), budget_s=REPORT_PROOF_SAFETY_S)
 
 
 def _estimate_verdict(ctx: Context, n: int, eq: str, r) -> dict:
@@ -578,7 +581,7 @@ def _estimate_verdict(ctx: Context, n: int, eq: str, r) -> dict:
         return {"verdict": "empty", "witness_V": None}
     q = quadratic(ly.P, "estimate's P (Q = I)", pb.A)
     cert = certify_problem(pb, n, level=ly.level, quadratic=q, witnesses=[ly.witness], limits=state_limits(ctx.cfgs[n], pb),
-                           settings=report_proof_settings(REPORT_PROOF_BOXES // 2))
+                           settings=report_proof_settings(n, 0.5))
     return {"verdict": cert.verdict, "witness_V": cert.witness_V if cert.witness is not None else None,
             "proved_level": cert.level}
 
@@ -595,7 +598,7 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
             continue
         ctx.progress(f"roa proof N={n} {eq}")
         cert = certify(ctx.cfgs[n], "ct", 0.0 if eq == "straight" else DEFAULT_KAPPA,
-                       settings=report_proof_settings(), witnesses=[r.lyap.witness])
+                       settings=report_proof_settings(n), witnesses=[r.lyap.witness])
         certs[(n, eq)] = cert
         checks[(n, eq)] = est = _estimate_verdict(ctx, n, eq, r)
         c, sim = cert.to_dict(), r.to_dict()["simulated_axis_extent"]
@@ -622,7 +625,7 @@ def _proofs(ctx: Context, sec: Section, res: dict, data: dict) -> None:
              "branch and bound with outward-rounded interval arithmetic on the loop as derived (every trigonometric "
              "function and saturation kept), each accepted box proved again in arb ball arithmetic, and a "
              "contraction argument inside {V <= rho}; model ct (continuous time, ideal steering), exact "
-             f"projection on the line or arc, {REPORT_PROOF_BOXES:,} boxes of the float branch and bound per case "
+             f"projection on the line or arc, {REPORT_PROOF_BOXES[2]:,} boxes of the float branch and bound per case "
              "(a box-count budget: the same levels on any machine). The bracket's upper end is the "
              "smallest V of a point whose decrease is proved non-negative: no larger level can be proved with this V. "
              "`bsrvh roa --method interval --model ct-actuator|euler` proves the models with the steering state "

@@ -505,7 +505,12 @@ def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.
     """
     loop = single_kernel(type(rec), ref.exact, model.rate_limited, command.active, stop.fixed, model.sensed,
                          model.varying, model.slipping, model.code)
-    return loop(model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
+    args = (model, ref, stop, command, cparams, state0, float(delta0), rec, int(index))
+    if loop.signatures:
+        return loop(*args)
+    with warnings.catch_warnings():  # the first call compiles (or loads): see single_kernel
+        warnings.simplefilter("ignore", NumbaPerformanceWarning)
+        return loop(*args)
 
 
 @functools.lru_cache(maxsize=None)
@@ -535,9 +540,8 @@ def single_kernel(record: type, exact: bool, rate_limited: bool, scaled: bool, f
 #: numba's parallel pipeline with every transform off (:func:`single_kernel`).
 _NO_PARALLEL_TRANSFORMS = dict(comprehension=False, prange=False, inplace_binop=False, reduction=False, setitem=False,
                                numpy=False, stencil=False, fusion=False)
-# the pipeline then says, correctly, that it parallelised nothing: that is the intent
-warnings.filterwarnings("ignore", message="(?s).*no transformation for parallel execution was possible",
-                        category=NumbaPerformanceWarning)
+# the pipeline then says, correctly, that it parallelised nothing: that is the intent, so run() silences that
+# warning (NumbaPerformanceWarning) around the compiling call
 
 
 def trace(model: Model, ref: Reference, cparams: np.ndarray, state0: np.ndarray, steps: int,
