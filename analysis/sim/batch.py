@@ -23,14 +23,13 @@ from __future__ import annotations
 
 import functools
 import math
-import types
 from typing import NamedTuple
 
 import numba
 import numpy as np
 from numba import njit, prange
 
-from analysis.sim.loop import PLAIN, Command, Metrics, Model, Reference, Stop, step_loop
+from analysis.sim.loop import PLAIN, Command, Metrics, Model, Reference, Stop, njit_with_globals, step_loop
 
 __all__ = ["BatchOut", "batch_kernel", "interleaved_order", "metrics_record", "run_batch"]
 
@@ -92,14 +91,9 @@ def batch_kernel(scaled: bool = False, sensed: bool = False, varying: bool = Fal
             o_state[b, :] = last
             o_delta[b] = d_last
 
-    # The inlined loop is a *global* of this function, in its own namespace per combination, and the closure holds
-    # only the flags: numba keys its on-disk cache on the pickled closure cells, and a dispatcher pickles with a
-    # per-process random id, so a closure over the loop missed the cache in every new process (it recompiled the
-    # batch, about 5 s, and appended one more entry to the cache index each time).
-    namespace = dict(globals(), metrics_loop=step_loop(Metrics, False, True, flags[0], False, *flags[1:]))
-    fn = types.FunctionType(batch.__code__, namespace, batch.__name__, batch.__defaults__, batch.__closure__)
-    fn.__qualname__ = batch.__qualname__
-    return njit(cache=True, parallel=True, error_model="numpy")(fn)
+    # the inlined loop as a global, the flags as the closure (analysis.sim.loop.njit_with_globals)
+    return njit_with_globals(batch, {"metrics_loop": step_loop(Metrics, False, True, flags[0], False, *flags[1:])},
+                             parallel=True)
 
 
 def run_batch(model: Model, ref: Reference, stop: Stop, cparams: np.ndarray, states0: np.ndarray,

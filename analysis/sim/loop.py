@@ -73,8 +73,8 @@ from analysis.model.kernel import chain_geometry, cos_psi, euler_step, jackknife
 from analysis.sim.metrics import PEAK_CANDIDATE_TOL
 
 __all__ = ["COMPLETED", "Command", "JACKKNIFE", "Metrics", "Model", "NO_JACKKNIFE", "PLAIN", "RUNNING", "Reference",
-           "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "run", "single_kernel", "step_loop", "trace",
-           "track_abs_max", "track_peak"]
+           "Series", "Stop", "TIMEOUT", "Trace", "arc_reference", "njit_with_globals", "run", "single_kernel",
+           "step_loop", "trace", "track_abs_max", "track_peak"]
 
 #: Status codes of :func:`run` (names in :data:`analysis.sim.metrics.STATUS_NAMES`).
 RUNNING, COMPLETED, JACKKNIFE, TIMEOUT = 0, 1, 2, 3
@@ -320,6 +320,21 @@ def arc_reference(kappa: float) -> Reference:
 _RECORDS = (Series, Metrics, Trace)
 
 
+def njit_with_globals(fn, names: dict, **options):
+    """``njit(cache=True, error_model="numpy", **options)`` of ``fn`` with the compiled functions ``names`` as
+    globals of its own copy of its module's namespace.
+
+    numba keys its on-disk cache on the pickled closure cells, and a dispatcher pickles with a per-process random
+    id, so a closure over a compiled function missed the cache in every new process (the batch recompiled, about
+    5 s, and appended one more entry to the cache index each time). As globals they are not part of the key; the
+    closure holds only the plain flags that tell the specialisations apart, and ``fn`` must read them.
+    """
+    copy = types.FunctionType(fn.__code__, dict(fn.__globals__, **names), fn.__name__, fn.__defaults__,
+                              fn.__closure__)
+    copy.__qualname__ = fn.__qualname__
+    return njit(cache=True, error_model="numpy", **options)(copy)
+
+
 @functools.lru_cache(maxsize=None)
 def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed: bool, sensed: bool = False,
               varying: bool = False, slipping: bool = False, law: int = -1):
@@ -482,12 +497,8 @@ def step_loop(record: type, exact: bool, rate_limited: bool, scaled: bool, fixed
             state, nxt = nxt, state  # no copy
             delta_prev = delta
 
-    # the controller as a global of the loop's own namespace (a closure over a dispatcher misses numba's cache;
-    # ``law``, a closure cell read above, keys the cache entry of each specialisation)
-    namespace = dict(globals(), control=control_for(law))
-    fn = types.FunctionType(loop.__code__, namespace, loop.__name__, loop.__defaults__, loop.__closure__)
-    fn.__qualname__ = loop.__qualname__
-    return njit(cache=True, error_model="numpy", inline="always")(fn)
+    # ``law``, a closure cell read above, keys the cache entry of each specialisation
+    return njit_with_globals(loop, {"control": control_for(law)}, inline="always")
 
 
 def run(model: Model, ref: Reference, stop: Stop, command: Command, cparams: np.ndarray, state0: np.ndarray,
@@ -530,11 +541,7 @@ def single_kernel(record: type, exact: bool, rate_limited: bool, scaled: bool, f
     def single(model, ref, stop, command, cparams, state0, delta0, rec, index):
         return inlined_loop(model, ref, stop, command, cparams, state0, delta0, rec, index + 0 * len(flags))
 
-    # the loop as a global of its own namespace, as in batch_kernel: a closure over a dispatcher misses the cache
-    namespace = dict(globals(), inlined_loop=step_loop(*flags))
-    fn = types.FunctionType(single.__code__, namespace, single.__name__, single.__defaults__, single.__closure__)
-    fn.__qualname__ = single.__qualname__
-    return njit(cache=True, error_model="numpy", parallel=_NO_PARALLEL_TRANSFORMS)(fn)
+    return njit_with_globals(single, {"inlined_loop": step_loop(*flags)}, parallel=_NO_PARALLEL_TRANSFORMS)
 
 
 #: numba's parallel pipeline with every transform off (:func:`single_kernel`).
