@@ -63,6 +63,7 @@ def _design(ctx: Context, label: str, cfg: Config, reuse=None) -> dict:
 
 def robust_section(ctx: Context) -> Section:
     """The robust variant: the front, the chosen points against the paper's gains, stress cases, figures."""
+    from analysis.report.sections import report_proof_settings
     from analysis.studies.figures import write_reproduction_figures
     from analysis.studies.paper import paper_row
     from analysis.studies.pareto import accuracy, plot_fronts
@@ -114,7 +115,8 @@ def robust_section(ctx: Context) -> Section:
                   f"{g.K_soft:.3g}, K_head = {g.K_head:.3g}, K_psi = [{', '.join(f'{k:.3g}' for k in g.K_psi)}]. "
                   f"Paper targets (m): " + ", ".join(f"{paper_row('bsrvh', p, n)['rmse_y_m']:g}" for p in CURVED)
                   + ". Margins of the loop broken at the steering input, straight line; damping at the straight "
-                  "line and the paper's circle; the proof is 20 s of interval arithmetic (model ct, straight line).")
+                  "line and the paper's circle; the proof is interval arithmetic (model ct, straight line) with a "
+                  f"budget of {report_proof_settings(n).max_boxes:,} boxes, the same on any machine.")
         stress_rows = []
         for k, case in enumerate(designs[0]["stress"]):
             row = [case["case"]]
