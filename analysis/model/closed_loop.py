@@ -66,6 +66,7 @@ class _Compiled:
     K: ca.Function  # (x, kappa, p) -> d delta_cmd_free / dx (1 x n)
     R: ca.Function  # (x, kappa, p) -> saturation ratios
     D: ca.Function  # (x, kappa, p) -> delta_cmd (rad)
+    D_free: ca.Function  # (x, kappa, p) -> delta_cmd_free (rad): the law before the saturations
     step: ca.Function  # (x, kappa, p, dt) -> Euler map
     J_step: ca.Function  # (x, kappa, p, dt) -> d(Euler map)/dx
     ratios_sx: ca.SX
@@ -106,6 +107,7 @@ def _compile(N: int, reverse: bool, actuator: str, feedforward: bool = False, of
         K=ca.Function("feedback_row", [x, kappa, p], [ca.jacobian(d_free, x)]),
         R=ca.Function("sat_ratios", [x, kappa, p], [cas(sym.ratios)]), ratios_sx=cas(sym.ratios),
         D=ca.Function("delta_cmd", [x, kappa, p], [cas(sym.delta_cmd)]),
+        D_free=ca.Function("delta_cmd_free", [x, kappa, p], [d_free]),
         step=ca.Function("euler_map", [x, kappa, p, dts], [step]),
         J_step=ca.Function("euler_jac", [x, kappa, p, dts], [ca.jacobian(step, x)]),
     )

@@ -18,8 +18,9 @@ For a configuration and one parameter (a gain, ``v0``, ``kappa`` or the steering
    the basin boundary there), and the basin extent along the e_y axis in the simulator
    (:func:`analysis.studies.pareto.simulated_basin`) and in the continuous-time model (CVODES).
 
-The steering delay is not a state of the ODE model: its Hopf point is the delay margin, and its orbits are not
-computed (the describing function carries the delay).
+With the steering delay the loop is a delay differential equation: its characteristic roots, Hopf points and
+``l1`` come from :mod:`analysis.nonlinear.hopf_delay`; its orbits are not computed (the describing function
+carries the delay).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from analysis.linear.linearize import linearize
 from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names
 from analysis.nonlinear.describing import DFPrediction, loop_response, predict_limit_cycle
+from analysis.nonlinear.hopf_delay import closed_loop_delay_field, delay_branch, delay_hopf, linear_parts
 from analysis.nonlinear.hopf import (PARAMETERS, HopfPoint, branch, configured, critical_pair, hopf_points,
                                     parameter_value)
 from analysis.nonlinear.orbits import PeriodicOrbit, shoot
@@ -535,32 +537,39 @@ def _basin_map(cfg: Config, orb: PeriodicOrbit | None, basin_m: float, s: Bifurc
 
 def _delay_study(cfg: Config, label: str, values: np.ndarray, nominal: float, s: BifurcationSettings,
                  dmax: float, rate: float, t0: float) -> BifurcationResult:
-    """Steering delay: the Hopf point is the delay margin; the describing function carries ``e^{-j w T}``."""
+    """Steering delay: the characteristic roots of the delay equation over the range, its Hopf points with ``l1``
+    (:mod:`analysis.nonlinear.hopf_delay`), cross-checked against the delay margin; the describing function carries
+    ``e^{-j w T}``."""
     from analysis.linear.margins import margins
 
     model = ClosedLoop(cfg)
     lin = linearize(model, 0.0)
     m = margins(lin)
-    hopf = []
-    if m.delay_margin_s is not None and values[0] <= m.delay_margin_s <= values[-1]:
-        # the crossover whose phase margin, over its frequency, gives the delay margin
-        pairs = [(math.radians(pm) / w, w) for pm, w in zip(m.phase_margins_deg, m.gain_crossovers_rad_s)
-                 if pm is not None and w and pm > 0]
-        w = min(pairs)[1] if pairs else math.nan
-        hopf.append(HopfPoint("delay", float(m.delay_margin_s), float(w), math.nan, None, "not computed"))
+    G, xs, ys, x0 = closed_loop_delay_field(model)
+    A, Bd = linear_parts(G, xs, ys, x0)
+    br = delay_branch(A, Bd, values)
+    hopf, notes = [], []
+    for k in range(len(values) - 1):
+        a, b = br["re"][k], br["re"][k + 1]
+        if not (math.isfinite(a) and math.isfinite(b)) or a * b > 0 or a == b:
+            continue
+        w0 = br["im"][k] + (br["im"][k + 1] - br["im"][k]) * a / (a - b)
+        h = delay_hopf(G, xs, ys, x0, float(values[k] + (values[k + 1] - values[k]) * a / (a - b)), float(w0))
+        hopf.append(HopfPoint("delay", h.delay_s, h.omega_rad_s, float(h.crossing_speed.real), h.l1, h.criticality,
+                              h.q))
+        if m.delay_margin_s is not None and abs(h.delay_s - m.delay_margin_s) <= 1e-6 * max(1.0, h.delay_s):
+            notes.append(f"the Hopf point at T = {h.delay_s:.6g} s is the delay margin of the loop broken at the "
+                         f"steering input ({m.delay_margin_s:.6g} s)")
     df = []
     for v in values:
         p = predict_limit_cycle(lin, dmax, rate, delay_s=float(v))
         df.append(None if p is None else dict(param_value=float(v), amplitude_e_y_m=p.amplitude_e_y_m,
                                               omega_rad_s=p.omega_rad_s, rate_limited=p.rate_limited))
     pred = predict_limit_cycle(lin, dmax, rate, delay_s=nominal)
+    notes.append("the delay makes the loop a delay differential equation: its roots come from a Chebyshev "
+                 "discretisation of the generator polished by Newton, l1 from the DDE centre-manifold reduction; "
+                 "its periodic orbits are not computed (the describing function includes e^{-j w T})")
     return BifurcationResult(label=label, param="delay", unit="s", nominal=nominal, values=values,
-                             branch=dict(values=values, re=np.full(values.size, math.nan),
-                                         im=np.full(values.size, math.nan),
-                                         spectral_abscissa=np.full(values.size, math.nan)),
-                             hopf_points=hopf, orbits=[], df=df, nominal_orbit=None, describing_function=pred,
-                             boundary={}, names=model.names, cfg=cfg,
-                             notes=["the delay is not a state of the ODE model: the Hopf point is the delay margin "
-                                    "(crossing at the gain crossover), l1 and the orbits are not computed; the "
-                                    "describing function includes e^{-j w T}"],
+                             branch=br, hopf_points=hopf, orbits=[], df=df, nominal_orbit=None,
+                             describing_function=pred, boundary={}, names=model.names, cfg=cfg, notes=notes,
                              wall_time_s=round(time.perf_counter() - t0, 2))

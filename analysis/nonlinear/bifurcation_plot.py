@@ -41,6 +41,17 @@ def _diagram(ax, res) -> None:
     if fold:
         ax.plot([fold["param_value"]], [1e3 * fold["amplitude_e_y_m"]], "X", color="k", ms=9, zorder=6,
                 label=f"fold of cycles at {fold['param_value']:.4g}")
+    if res.param == "delay":  # no orbit of the delay equation is computed: its normal form's cycle at each Hopf point
+        for h in res.hopf_points:
+            t = np.linspace(0.0, 1.0, 60) ** 2 * 0.05 * (v[-1] - v[0])  # dense at the Hopf point, where |z| ~ sqrt
+            dp = np.r_[-t[::-1], t]
+            amp = [h.normal_form_amplitude(d) for d in dp]
+            keep = np.array([a is not None for a in amp])
+            if keep.any():
+                y = 1e3 * np.array([a[0] for a, k in zip(amp, keep) if k])
+                unstable = h.criticality == "subcritical"
+                ax.plot(h.value + dp[keep], y, color=BLUE, ls="--" if unstable else "-", lw=1.4,
+                        label=f"normal form's cycle (smooth delay equation), {'unstable' if unstable else 'stable'}")
     for h in res.hopf_points:
         ax.plot([h.value], [0.0], "*", color=ORANGE, ms=13, mec="k", zorder=5,
                 label=f"Hopf, {h.criticality}" + ("" if h.l1 is None else f" (l1 = {h.l1:.3g})"))
@@ -94,6 +105,30 @@ def _orbit(ax, res) -> None:
     ax.legend(fontsize=7, loc="upper right")
 
 
+def _delay_roots(ax, res) -> None:
+    """The rightmost characteristic roots of the delay equation at each delay of the range, coloured by the delay."""
+    from analysis.model.closed_loop import ClosedLoop
+    from analysis.nonlinear.hopf_delay import characteristic_roots, closed_loop_delay_field, linear_parts
+
+    A, Bd = linear_parts(*closed_loop_delay_field(ClosedLoop(res.cfg)))
+    roots = [characteristic_roots(A, Bd, float(t), count=6) for t in res.values]  # at T = 0 only n roots
+    T = np.concatenate([np.full(len(r), t) for r, t in zip(roots, res.values)])
+    r = np.concatenate(roots)
+    sc = ax.scatter(r.real, r.imag, c=T, s=9, cmap="viridis")
+    ax.figure.colorbar(sc, ax=ax, label=f"delay [{res.unit}]")
+    ax.axvline(0.0, color="k", lw=0.6)
+    for h in res.hopf_points:
+        ax.plot([0.0, 0.0], [h.omega_rad_s, -h.omega_rad_s], "*", color=ORANGE, ms=13, mec="k", zorder=5,
+                label=f"Hopf at {h.value:.4g} s: +-{h.omega_rad_s:.4g}j rad/s")
+    ax.set_xlim(max(-3.0, float(r.real.min()) - 0.1), float(r.real.max()) + 0.3)
+    ax.set_ylim(-6.0, 6.0)
+    ax.set_xlabel("Re lambda [1/s]")
+    ax.set_ylabel("Im lambda [rad/s]")
+    ax.set_title("rightmost roots of det(lambda I - A - B_d exp(-lambda T)) over the delay range", fontsize=10)
+    if res.hopf_points:
+        ax.legend(fontsize=7, loc="upper left")
+
+
 def _nyquist(ax, res) -> None:
     from analysis.linear.linearize import linearize
     from analysis.model.closed_loop import ClosedLoop
@@ -133,10 +168,8 @@ def plot_bifurcation(res):
     _diagram(ax[0, 0], res)
     _pair(ax[1, 0], res)
     ax[1, 0].sharex(ax[0, 0])
-    if res.param == "delay":
-        ax[0, 1].text(0.5, 0.5, "no orbit: the delay is not a state of the ODE model", ha="center",
-                      transform=ax[0, 1].transAxes)
-        ax[0, 1].set_axis_off()
+    if res.param == "delay":  # no orbit of the delay equation is computed: its characteristic roots instead
+        _delay_roots(ax[0, 1], res)
     else:
         _orbit(ax[0, 1], res)
     _nyquist(ax[1, 1], res)

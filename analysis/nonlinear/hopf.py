@@ -16,9 +16,8 @@ supercritical (a stable orbit is born where the equilibrium loses stability); ``
 *unstable* orbit exists on the stable side and shrinks into the equilibrium at the Hopf point: the equilibrium's
 basin is bounded by it).
 
-The steering delay is not a parameter of the ODE model: its crossing is the delay margin of the loop broken at the
-steering input (:func:`analysis.linear.margins.margins`), an infinite-dimensional Hopf point whose ``l1`` is not
-computed here.
+The steering delay is not a parameter of the ODE model: the loop with a delay is a delay differential equation,
+whose Hopf points and ``l1`` are :mod:`analysis.nonlinear.hopf_delay`.
 
 Examples
 --------
@@ -45,12 +44,12 @@ from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names, gain_overrides, gain_vector
 
 __all__ = ["HopfPoint", "LyapunovCoefficient", "PARAMETERS", "branch", "configured", "critical_pair",
-           "first_lyapunov", "hopf_points", "parameter_value"]
+           "criticality", "first_lyapunov", "hopf_points", "normal_form_amplitude", "parameter_value"]
 
 #: Continuation parameters besides the gains (``K_ct``, ``K_soft``, ``K_head``, ``K_psi1`` ...): unit and meaning.
 PARAMETERS = {"v0": ("m/s", "tractor speed (negative: reversing)"),
               "kappa": ("1/m", "path curvature of the steady turn"),
-              "delay": ("s", "steering delay (crossing from the delay margin; no l1)")}
+              "delay": ("s", "steering delay (a delay differential equation: analysis.nonlinear.hopf_delay)")}
 
 
 @dataclass(frozen=True)
@@ -76,10 +75,15 @@ class LyapunovCoefficient:
 
     @property
     def criticality(self) -> str:
-        """``subcritical`` (l1 > 0), ``supercritical`` (l1 < 0) or ``degenerate`` (l1 = 0 to 1e-12)."""
-        if abs(self.l1) <= 1e-12:
-            return "degenerate"
-        return "subcritical" if self.l1 > 0 else "supercritical"
+        """See :func:`criticality`."""
+        return criticality(self.l1)
+
+
+def criticality(l1: float) -> str:
+    """``subcritical`` (l1 > 0), ``supercritical`` (l1 < 0) or ``degenerate`` (|l1| <= 1e-12)."""
+    if abs(l1) <= 1e-12:
+        return "degenerate"
+    return "subcritical" if l1 > 0 else "supercritical"
 
 
 def _forms(f: ca.SX, x: ca.SX, x0: np.ndarray):
@@ -99,7 +103,7 @@ def _forms(f: ca.SX, x: ca.SX, x0: np.ndarray):
         return ev(ar, br) - ev(ai, bi) + 1j * (ev(ar, bi) + ev(ai, br))
 
     def trilinear(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-        out = np.zeros(n, dtype=complex)
+        out = np.zeros(f.shape[0], dtype=complex)
         for pa, sa in ((a.real, 1), (a.imag, 1j)):
             for pb, sb in ((b.real, 1), (b.imag, 1j)):
                 for pc, sc in ((c.real, 1), (c.imag, 1j)):
@@ -177,7 +181,7 @@ def configured(cfg: Config, name: str, value: float) -> tuple[Config, float]:
     if name == "v0":
         return cfg.with_overrides({"run": {"v0_m_s": float(value)}}), 0.0
     if name == "delay":
-        raise ConfigError("delay: not a parameter of the ODE model; its crossing is the delay margin")
+        raise ConfigError("delay: not a parameter of the ODE model; see analysis.nonlinear.hopf_delay")
     return cfg.with_overrides(gain_overrides(cfg, {name: float(value)})), 0.0
 
 
@@ -230,7 +234,7 @@ class HopfPoint:
     crossing_speed : float
         ``d Re(lambda) / d param`` at the crossing (nonzero: a transversal crossing).
     l1 : float or None
-        First Lyapunov coefficient (None for the delay).
+        First Lyapunov coefficient (for the delay: of the delay equation, ``analysis.nonlinear.hopf_delay``).
     criticality : str
         ``subcritical``, ``supercritical``, ``degenerate`` or ``not computed``.
     q : numpy.ndarray or None
@@ -245,9 +249,30 @@ class HopfPoint:
     criticality: str
     q: np.ndarray | None = None
 
+    def normal_form_amplitude(self, d_param: float) -> np.ndarray | None:
+        """Amplitude of each state on the normal form's cycle at ``value + d_param`` (state units; None: no cycle).
+
+        See :func:`normal_form_amplitude`.
+        """
+        if self.l1 is None or self.q is None or not math.isfinite(self.l1):
+            return None
+        return normal_form_amplitude(self.crossing_speed, self.l1 * self.omega_rad_s, self.q, d_param)
+
     def to_dict(self) -> dict:
         return dict(param=self.param, value=self.value, omega_rad_s=self.omega_rad_s,
                     crossing_speed=self.crossing_speed, l1=self.l1, criticality=self.criticality)
+
+
+def normal_form_amplitude(re_speed: float, re_c1: float, q: np.ndarray, d_param: float) -> np.ndarray | None:
+    """Amplitudes ``2 |z| |q_k|`` of the cycle of ``z' = (i w + lambda' dp) z + c1 z |z|^2``, ``x = 2 Re(z q)``.
+
+    ``|z|^2 = -Re(lambda') dp / Re(c1)`` (``re_speed = Re(lambda')`` per unit of the parameter, ``re_c1 = l1 w``);
+    None on the side of the Hopf point where the normal form has no cycle, or where ``c1`` is degenerate.
+    """
+    if re_c1 == 0.0:
+        return None
+    r2 = -re_speed * d_param / re_c1
+    return None if not r2 > 0 else 2.0 * math.sqrt(r2) * np.abs(np.asarray(q))
 
 
 def _re(cfg: Config, name: str, v: float) -> float:
