@@ -228,3 +228,64 @@ def test_cli_json_has_the_documented_keys(capsys, tmp_path):
     assert {"param_value", "amplitude_e_y_m", "period_s", "multipliers", "stable"} <= set(res["orbits"][0])
     assert {"amplitude_e_y_m", "omega_rad_s"} <= set(res["describing_function"])
     assert res["hopf_points"][0]["value"] == pytest.approx(1.1165, abs=1e-3)
+
+
+def test_arclength_rounds_the_fold_of_a_textbook_family():
+    """``r' = r (mu + 2 r^2 - r^4)``: the cycles are ``mu = r^4 - 2 r^2``, unstable for ``r < 1``, stable beyond, with
+    the fold at ``(mu, r) = (-1, 1)`` where the nontrivial multiplier is 1. Natural continuation cannot pass it."""
+    from analysis.nonlinear.arclength import continue_orbits
+
+    x, mu = ca.SX.sym("x", 2), ca.SX.sym("mu")
+    r2 = x[0] ** 2 + x[1] ** 2
+    g = mu + 2 * r2 - r2 ** 2
+    F = ca.Function("F", [x, mu], [ca.vertcat(g * x[0] - x[1], g * x[1] + x[0])])
+    m = lambda r: r ** 4 - 2 * r ** 2  # noqa: E731
+    c = continue_orbits(F, [0.6, 0.0], 2 * math.pi, m(0.6), [0.62, 0.0], m(0.62), (-2.0, 0.0), max_steps=60,
+                        stop_amplitude=1.3)
+    for p in c.points:
+        assert p.param_value == pytest.approx(m(p.amplitude), abs=1e-6)
+        assert p.period_s == pytest.approx(2 * math.pi, rel=1e-8)
+        assert p.stable == (p.amplitude > 1.0)
+    assert c.points[0].amplitude < 1.0 < c.points[-1].amplitude  # it went round
+    assert len(c.folds) == 1
+    f = c.folds[0]
+    assert f.param_value == pytest.approx(-1.0, abs=1e-7) and f.amplitude == pytest.approx(1.0, abs=1e-4)
+    np.testing.assert_allclose(np.abs(f.multipliers), [1.0, 1.0], atol=1e-4)
+    # the check can fail: at a fixed mu just past the fold, natural continuation (shooting) finds no cycle
+    from analysis.errors import ConfigError
+
+    past = ca.Function("F", [x], [F(x, -1.01)])
+    with pytest.raises(ConfigError):
+        shoot(past, f.x0, f.period_s, x_eq=[0.0, 0.0])
+
+
+@pytest.mark.slow
+def test_arclength_joins_the_basin_orbit_to_the_hopf_orbit(paper):
+    """Paper gains, K_head: from the unstable orbit around the equilibrium (1.05, 1.08) the curve passes the fold of
+    cycles at the bisected K_head = 1.09116 (to 1e-5), turns stable there, and runs down the orbit born at the Hopf
+    point (1.08764) to a tenth of the nominal orbit's size. One turning point, one change of stability."""
+    from analysis.config.methods import BifurcationSettings
+    from analysis.nonlinear.arclength import continue_orbits
+    from analysis.nonlinear.bifurcation import _df_guess, _field
+    from analysis.nonlinear.hopf import configured, parametric_field
+
+    cfg, model, lin = paper
+    lim = cfg.limits
+    pred = predict_limit_cycle(lin, math.radians(lim.delta_max_deg), math.radians(lim.delta_rate_max_deg_s))
+    g0, T0 = _df_guess(lin, pred, np.zeros(4))
+    nominal = shoot(_field(model, 0.0), 1.2 * g0, T0, x_eq=np.zeros(4))
+    rows, prev = [], (nominal.x0, nominal.period_s)
+    for v in (1.05, 1.08):
+        o = shoot(_field(ClosedLoop(configured(cfg, "K_head", v)[0]), 0.0), *prev, x_eq=np.zeros(4))
+        rows.append(o)
+        prev = (o.x0, o.period_s)
+    F = parametric_field(cfg, "K_head", np.array([0.3, 1.5]))
+    c = continue_orbits(F, rows[0].x0, rows[0].period_s, 1.05, rows[1].x0, 1.08, (0.3, 1.5), T_b=rows[1].period_s,
+                        max_steps=BifurcationSettings().arclength_steps, min_amplitude=0.1 * nominal.amplitude(0))
+    assert len(c.folds) == 1 and c.folds[0].param_value == pytest.approx(1.091162, abs=1e-5)
+    stable = [p.stable for p in c.points]
+    assert not stable[0] and stable[-1] and sum(a != b for a, b in zip(stable, stable[1:])) == 1
+    mu = np.array([p.param_value for p in c.points])
+    assert np.sum(np.diff(np.sign(np.diff(mu))) != 0) == 1
+    assert c.points[-1].param_value == pytest.approx(1.08764, abs=5e-4)
+    assert c.points[-1].amplitude < 0.1 * nominal.amplitude(0)

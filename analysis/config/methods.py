@@ -295,7 +295,8 @@ class BifurcationSettings:
     The equilibrium branch and the orbit continuation use ``points`` values of the parameter over its range; each
     periodic orbit is found by single shooting with CVODES at tolerance ``shoot_tol``. The basin map behind the
     orbit figure simulates ``map_grid`` x ``map_grid`` starts in the (e_y, e_theta) plane (the runs of
-    ``bsrvh roa``).
+    ``bsrvh roa``). Where the orbit around the equilibrium ends in a fold of cycles, pseudo-arclength continuation
+    (:mod:`analysis.nonlinear.arclength`) takes up to ``arclength_steps`` points through it.
 
     Raises
     ------
@@ -307,6 +308,8 @@ class BifurcationSettings:
     shoot_tol: float = _s(1e-10, "-", "CVODES tolerance of the shooting (Newton stops at 100 times it)", 1e-14, 1e-4)
     map_grid: int = _s(41, "points", "starts per side of the basin map in (e_y, e_theta)", 3, 201, kind=int)
     basin_horizon_s: float = _s(600.0, "s", "simulated time of each continuous-time basin run", 50.0, 1e4)
+    arclength_steps: int = _s(60, "points", "pseudo-arclength points through a fold of cycles (0: bisect only)", 0,
+                              1000, kind=int)
 
     def __post_init__(self) -> None:
         _validate(self, "bifurcation")

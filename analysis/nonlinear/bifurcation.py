@@ -38,6 +38,7 @@ from analysis.errors import ConfigError
 from analysis.linear.linearize import linearize
 from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names
+from analysis.nonlinear.arclength import round_fold
 from analysis.nonlinear.describing import DFPrediction, loop_response, predict_limit_cycle
 from analysis.nonlinear.hopf_delay import closed_loop_delay_field, delay_branch, delay_hopf, linear_parts
 from analysis.nonlinear.hopf import (PARAMETERS, HopfPoint, branch, configured, critical_pair, hopf_points,
@@ -493,10 +494,16 @@ def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str =
         if not rows:
             notes.append(f"Hopf point {name} = {h.value:.4g}: shooting from the normal form did not converge")
     fold = _cycle_fold([o for o in orbits if o["family"] == "basin"])
+    if fold is not None and name != "kappa" and s.arclength_steps > 0 and nominal_orbit is not None:
+        fold, rows = round_fold(cfg, name, values, [o for o in orbits if o["family"] == "basin"], fold,
+                                0.1 * nominal_orbit.amplitude(0), s.arclength_steps, s.shoot_tol)
+        orbits += rows
     if fold is not None:
+        how = ("bisected" if fold.get("method") != "pseudo-arclength" else
+               "the turning point of the pseudo-arclength continuation, which goes on along the other branch")
         notes.append(f"the orbit around the equilibrium ends at {name} = {fold['param_value']:.6g} with its largest "
-                     f"multiplier at {fold['multiplier']:.3g} (a fold of cycles, bisected): past it no orbit "
-                     "surrounds the equilibrium")
+                     f"nontrivial multiplier at {fold['multiplier']:.3g} (a fold of cycles, {how}): past it no "
+                     "orbit surrounds the equilibrium")
     say("basin")
     boundary: dict = {"cycle_fold": fold}
     if nominal_orbit is not None:

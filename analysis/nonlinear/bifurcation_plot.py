@@ -33,6 +33,11 @@ def _diagram(ax, res) -> None:
         ax.plot(x, a, color=colour, lw=1.0, ls="--" if not st.any() else "-", alpha=0.6)
         ax.plot(x[st], a[st], "o", color=colour, ms=4, label=f"{name}, stable")
         ax.plot(x[~st], a[~st], "o", mfc="white", color=colour, ms=4, label=f"{name}, unstable")
+    arc = [o for o in res.orbits if o["family"] == "arclength"]  # in the order of travel, through the fold
+    if arc:
+        _arclength(ax, arc)
+        ax.plot([], [], color="k", lw=1.2, label="pseudo-arclength through the fold (solid: stable, dashed: unstable)")
+        _fold_inset(ax, res, arc)
     df = [d for d in res.df if d is not None]
     if df:
         ax.plot([d["param_value"] for d in df], [1e3 * d["amplitude_e_y_m"] for d in df], ":", color=GREEN, lw=1.5,
@@ -59,6 +64,43 @@ def _diagram(ax, res) -> None:
     ax.set_ylabel("e_y amplitude [mm]")
     ax.set_title(f"{res.label}: equilibrium and periodic orbits against {res.param}")
     ax.legend(fontsize=7, loc="upper left")
+
+
+def _arclength(ax, arc: list[dict]) -> None:
+    for k in range(len(arc) - 1):
+        st = arc[k]["stable"] and arc[k + 1]["stable"]
+        ax.plot([arc[k]["param_value"], arc[k + 1]["param_value"]],
+                [1e3 * arc[k]["amplitude_e_y_m"], 1e3 * arc[k + 1]["amplitude_e_y_m"]], color="k",
+                ls="-" if st else "--", lw=1.2, zorder=4)
+
+
+def _fold_inset(ax, res, arc: list[dict]) -> None:
+    """A zoom on the Hopf point and the fold of cycles, which are a fraction of a percent apart."""
+    fold = (res.boundary or {}).get("cycle_fold")
+    xs = [h.value for h in res.hopf_points] + ([fold["param_value"]] if fold else [])
+    if len(xs) < 2:
+        xs = [o["param_value"] for o in arc]
+    lo, hi = min(xs), max(xs)
+    pad = 0.5 * (hi - lo) + 1e-12
+    ins = ax.inset_axes([0.60, 0.13, 0.38, 0.42], zorder=10)  # above the main axes' markers
+    _arclength(ins, arc)
+    for fam, colour in (("basin", VERMILION), ("hopf", BLUE)):
+        rows = [o for o in res.orbits if o["family"] == fam and lo - pad <= o["param_value"] <= hi + pad]
+        for o in rows:
+            ins.plot([o["param_value"]], [1e3 * o["amplitude_e_y_m"]], "o", color=colour, ms=4,
+                     mfc=colour if o["stable"] else "white")
+    if fold:
+        ins.plot([fold["param_value"]], [1e3 * fold["amplitude_e_y_m"]], "X", color="k", ms=8, zorder=6)
+    for h in res.hopf_points:
+        if lo - pad <= h.value <= hi + pad:
+            ins.plot([h.value], [0.0], "*", color=ORANGE, ms=11, mec="k", zorder=5)
+    ins.axhline(0.0, color="k", lw=1.0)
+    ins.set_xlim(lo - pad, hi + pad)
+    shown = [1e3 * o["amplitude_e_y_m"] for o in res.orbits if lo - pad <= o["param_value"] <= hi + pad]
+    ins.set_ylim(-0.05 * max(shown, default=1.0), 1.15 * max(shown, default=1.0))
+    ins.tick_params(labelsize=7)
+    ins.ticklabel_format(axis="x", useOffset=False)
+    ins.text(0.03, 0.95, "zoom: the Hopf point and the fold", transform=ins.transAxes, fontsize=7, va="top")
 
 
 def _pair(ax, res) -> None:

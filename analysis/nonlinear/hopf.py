@@ -44,7 +44,8 @@ from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names, gain_overrides, gain_vector
 
 __all__ = ["HopfPoint", "LyapunovCoefficient", "PARAMETERS", "branch", "configured", "critical_pair",
-           "criticality", "first_lyapunov", "hopf_points", "normal_form_amplitude", "parameter_value"]
+           "criticality", "first_lyapunov", "hopf_points", "normal_form_amplitude", "parameter_value",
+           "parametric_field"]
 
 #: Continuation parameters besides the gains (``K_ct``, ``K_soft``, ``K_head``, ``K_psi1`` ...): unit and meaning.
 PARAMETERS = {"v0": ("m/s", "tractor speed (negative: reversing)"),
@@ -183,6 +184,24 @@ def configured(cfg: Config, name: str, value: float) -> tuple[Config, float]:
     if name == "delay":
         raise ConfigError("delay: not a parameter of the ODE model; see analysis.nonlinear.hopf_delay")
     return cfg.with_overrides(gain_overrides(cfg, {name: float(value)})), 0.0
+
+
+def parametric_field(cfg: Config, name: str, values) -> ca.Function:
+    """``(x, mu) -> x'`` of the saturated closed loop (straight path) with parameter ``name`` set to ``mu``.
+
+    For the gains and ``v0`` the model's parameter vector is affine in the parameter: it is interpolated between
+    the ends of ``values`` (checked at the midpoint, to 1e-12). Raises :class:`ConfigError` for ``kappa`` and
+    ``delay`` (not entries of the parameter vector), or where the model's structure changes over the range.
+    """
+    if name in ("kappa", "delay"):
+        raise ConfigError(f"{name}: not an entry of the model's parameter vector")
+    a, b = float(values[0]), float(values[-1])
+    ma, mb, mm = (ClosedLoop(configured(cfg, name, v)[0]) for v in (a, b, 0.5 * (a + b)))
+    if not (ma._c is mb._c is mm._c) or not np.allclose(mm.p, 0.5 * (ma.p + mb.p), rtol=1e-12, atol=1e-15):
+        raise ConfigError(f"{name}: the model is not affine in it over [{a:g}, {b:g}]")
+    mu = ca.SX.sym("mu")
+    p = ca.DM(ma.p) + (mu - a) / (b - a) * ca.DM(mb.p - ma.p)
+    return ca.Function("F_mu", [ma.x, mu], [ma._c.F(ma.x, 0.0, p)])
 
 
 def critical_pair(model: ClosedLoop, kappa: float) -> tuple[complex | None, np.ndarray, np.ndarray]:
