@@ -42,10 +42,18 @@ def test_wright_equation_follows_chow_and_mallet_paret():
     for dT in (1e-4, 1e-2):
         assert h.amplitude(dT)[0] ** 2 / dT == pytest.approx(law, rel=1e-10)
     assert h.amplitude(-1e-3) is None  # no cycle on the stable side of a supercritical point
-    # the check can fail: with the ODE's normalisation p^H q = 1 instead of p^H Delta'(i w) q = 1, c1 would be
-    # c1 Delta'(i) (q = 1 here), Delta'(i) = 1 + T B_d exp(-i T) = 1 + i pi / 2: the law times -1.07 (criticality flips)
-    c1_wrong = h.c1 * (1 + 1j * math.pi / 2)
-    assert abs(-h.crossing_speed.real / c1_wrong.real * 4 / law - 1) > 0.5
+
+
+def test_forgetting_the_delayed_argument_breaks_the_amplitude_law(monkeypatch):
+    """The check can fail: evaluating the eigenfunction and h20, h11 at theta = 0 instead of -T (the delayed state
+    read as the present one) turns Wright's supercritical point subcritical: no cycle where the law has one."""
+    import analysis.nonlinear.hopf_delay as hd
+
+    G, x, y = _wright()
+    monkeypatch.setattr(hd, "_sampled", lambda v, mu, T: np.concatenate([v, v]))
+    h = hd.delay_hopf(G, x, y, [0.0], 1.4, 0.9)
+    assert h.delay_s == pytest.approx(math.pi / 2, abs=1e-12)  # the linear part does not use it
+    assert h.criticality == "subcritical" and h.amplitude(1e-4) is None
 
 
 def test_at_zero_delay_the_formula_is_the_ode_one():
@@ -63,15 +71,20 @@ def test_at_zero_delay_the_formula_is_the_ode_one():
     assert dde.l1 == pytest.approx(hp.l1, rel=1e-6)
 
 
-def test_characteristic_roots_are_exact_on_a_scalar_equation():
-    """``lambda + exp(-lambda T) = 0`` at ``T = pi / 2`` has the roots ``+-i``; collocation on 24 and 48 nodes agree on
-    the six rightmost roots, every one of which solves the equation; at ``T = 0`` the root is ``-1``."""
+@pytest.mark.parametrize("T", [0.3, math.pi / 2, 2.5])
+def test_characteristic_roots_are_the_lambert_w_roots(T):
+    """``lambda + exp(-lambda T) = 0`` has the roots ``W_k(-T) / T`` (Lambert W, branches k = 0, -1, 1, -2, 2, ...);
+    the eight rightmost from collocation (M = 24, i.e. 25 nodes) are the eight rightmost of these, none missed or
+    repeated. At ``T = pi / 2`` the rightmost pair is ``+-i``; at ``T = 0`` the root is ``-1``."""
+    from scipy.special import lambertw
+
     A, B = np.zeros((1, 1)), -np.ones((1, 1))
-    r = characteristic_roots(A, B, math.pi / 2)
-    assert r[0].real == pytest.approx(0.0, abs=1e-13) and abs(r[0].imag) == pytest.approx(1.0, abs=1e-13)
-    r48 = characteristic_roots(A, B, math.pi / 2, M=48)
-    np.testing.assert_allclose(np.sort_complex(r), np.sort_complex(r48), atol=1e-10)
-    assert np.abs(r + np.exp(-r * math.pi / 2)).max() < 1e-12
+    r = characteristic_roots(A, B, T, count=8)
+    w = np.array([lambertw(-T, k) / T for k in range(-8, 9)])
+    w = w[np.argsort(-w.real, kind="stable")]
+    np.testing.assert_allclose(np.sort_complex(r), np.sort_complex(w[:8]), atol=1e-10)
+    if T == math.pi / 2:
+        assert r[0].real == pytest.approx(0.0, abs=1e-13) and abs(r[0].imag) == pytest.approx(1.0, abs=1e-13)
     assert characteristic_roots(A, B, 0.0)[0] == pytest.approx(-1.0)
 
 
@@ -91,13 +104,27 @@ def test_closed_loop_delay_hopf_is_the_delay_margin_and_subcritical(paper_delay)
     assert h.delay_s == pytest.approx(m.delay_margin_s, rel=1e-9)
     assert h.delay_s == pytest.approx(0.468975, abs=1e-6)
     assert h.omega_rad_s == pytest.approx(1.790918, abs=1e-5)
-    assert h.crossing_speed.real > 1.0
+    assert h.crossing_speed.real == pytest.approx(5.5131, rel=1e-4)
     assert h.criticality == "subcritical"
     assert h.l1 == pytest.approx(0.11667, rel=1e-3)
     A, B = linear_parts(G, x, y, x0)
     br = delay_branch(A, B, np.array([h.delay_s - 0.01, h.delay_s + 0.01]))
     assert br["re"][0] < 0 < br["re"][1]
     assert br["im"][0] == pytest.approx(h.omega_rad_s, abs=0.02)
+
+
+def test_robust_gains_delay_hopf_point():
+    """Regression, the shipped robust N = 2 point: subcritical too, at a shorter delay and a lower frequency."""
+    from analysis.data import robust_config_path
+
+    model = ClosedLoop(load_config(robust_config_path(2)))
+    G, x, y, x0 = closed_loop_delay_field(model)
+    m = margins(linearize(model, 0.0))
+    h = delay_hopf(G, x, y, x0, m.delay_margin_s, 0.58)
+    assert h.delay_s == pytest.approx(m.delay_margin_s, rel=1e-9) and h.delay_s == pytest.approx(0.42913, abs=1e-5)
+    assert h.omega_rad_s == pytest.approx(0.58067, abs=1e-4)
+    assert h.l1 == pytest.approx(0.08863, rel=1e-3) and h.criticality == "subcritical"
+    assert h.crossing_speed.real == pytest.approx(0.18108, rel=1e-3)
 
 
 def _rk4_block(G, x, y, m: int, h: float) -> ca.Function:
@@ -170,5 +197,3 @@ def test_normal_form_predicts_the_unstable_cycle_of_the_delay_equation(paper_del
     e1, e2 = abs(s1 / p1 - 1), abs(s2 / p2 - 1)
     assert e2 < 0.05
     assert 0.35 < e2 / e1 < 0.7  # first-order convergence to the prediction
-    # the check can fail: l1 twice as large (the ODE's <p, q> = 1 would be such a slip) misses by a third
-    assert abs(s2 / (p2 / math.sqrt(2)) - 1) > 0.3

@@ -190,6 +190,13 @@ class ClosedLoop:
         self.R = ca.Function("sat_ratios", [self.x, self.kappa],
                              [ca.substitute(self._c.ratios_sx, self._c.p, ca.DM(self.p))])
 
+    @property
+    def functions(self) -> _Compiled:
+        """The compiled CasADi functions of this model structure with the parameter vector as an input (``F``,
+        ``open_loop``, ``D_free``, ...: ``(x, [u,] kappa, p)``); pass :attr:`p` to evaluate this configuration.
+        Configurations of the same structure share one object."""
+        return self._c
+
     # --- names -----------------------------------------------------------------------------------------
     @property
     def names(self) -> tuple[str, ...]:

@@ -495,12 +495,15 @@ def bifurcation_study(cfg: Config, name: str, lo: float, hi: float, label: str =
             notes.append(f"Hopf point {name} = {h.value:.4g}: shooting from the normal form did not converge")
     fold = _cycle_fold([o for o in orbits if o["family"] == "basin"])
     if fold is not None and name != "kappa" and s.arclength_steps > 0 and nominal_orbit is not None:
-        fold, rows = round_fold(cfg, name, values, [o for o in orbits if o["family"] == "basin"], fold,
-                                0.1 * nominal_orbit.amplitude(0), s.arclength_steps, s.shoot_tol)
+        fold, rows, how = round_fold(cfg, name, values, [o for o in orbits if o["family"] == "basin"], fold,
+                                     0.1 * nominal_orbit.amplitude(0), s.arclength_steps, s.shoot_tol)
         orbits += rows
+        notes.append(how)
     if fold is not None:
-        how = ("bisected" if fold.get("method") != "pseudo-arclength" else
-               "the turning point of the pseudo-arclength continuation, which goes on along the other branch")
+        how = {"pseudo-arclength": "the turning point of the pseudo-arclength curve",
+               "pseudo-arclength (corner)": "a corner of the pseudo-arclength curve, where d(param)/ds jumps sign: "
+                                            "the saturated field is not smooth there"}.get(fold.get("method"),
+                                                                                            "bisected")
         notes.append(f"the orbit around the equilibrium ends at {name} = {fold['param_value']:.6g} with its largest "
                      f"nontrivial multiplier at {fold['multiplier']:.3g} (a fold of cycles, {how}): past it no "
                      "orbit surrounds the equilibrium")
@@ -558,10 +561,19 @@ def _delay_study(cfg: Config, label: str, values: np.ndarray, nominal: float, s:
     hopf, notes = [], []
     for k in range(len(values) - 1):
         a, b = br["re"][k], br["re"][k + 1]
-        if not (math.isfinite(a) and math.isfinite(b)) or a * b > 0 or a == b:
+        if not (math.isfinite(a) and math.isfinite(b)) or a * b > 0 or a == b or b == 0.0:
+            continue  # (a root exactly on a grid value is taken once, from the interval on its left)
+        lo, hi = float(values[k]), float(values[k + 1])
+        guess = lo + (hi - lo) * a / (a - b)
+        try:
+            h = delay_hopf(G, xs, ys, x0, guess, float(br["im"][k + 1] if b > 0 else br["im"][k]))
+        except ConfigError as exc:
+            notes.append(f"a crossing between delays {lo:.6g} and {hi:.6g} s was not solved: {exc}")
             continue
-        w0 = br["im"][k] + (br["im"][k + 1] - br["im"][k]) * a / (a - b)
-        h = delay_hopf(G, xs, ys, x0, float(values[k] + (values[k + 1] - values[k]) * a / (a - b)), float(w0))
+        if not lo - 1e-9 <= h.delay_s <= hi + 1e-9:
+            notes.append(f"a crossing between delays {lo:.6g} and {hi:.6g} s was solved outside it "
+                         f"({h.delay_s:.6g} s, another branch of roots): not reported")
+            continue
         hopf.append(HopfPoint("delay", h.delay_s, h.omega_rad_s, float(h.crossing_speed.real), h.l1, h.criticality,
                               h.q))
         if m.delay_margin_s is not None and abs(h.delay_s - m.delay_margin_s) <= 1e-6 * max(1.0, h.delay_s):

@@ -32,6 +32,7 @@ Examples
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -44,8 +45,8 @@ from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names, gain_overrides, gain_vector
 
 __all__ = ["HopfPoint", "LyapunovCoefficient", "PARAMETERS", "branch", "configured", "critical_pair",
-           "criticality", "first_lyapunov", "hopf_points", "normal_form_amplitude", "parameter_value",
-           "parametric_field"]
+           "criticality", "first_lyapunov", "hopf_points", "multilinear_forms", "normal_form_amplitude",
+           "parameter_value", "parametric_field"]
 
 #: Continuation parameters besides the gains (``K_ct``, ``K_soft``, ``K_head``, ``K_psi1`` ...): unit and meaning.
 PARAMETERS = {"v0": ("m/s", "tractor speed (negative: reversing)"),
@@ -87,8 +88,9 @@ def criticality(l1: float) -> str:
     return "subcritical" if l1 > 0 else "supercritical"
 
 
-def _forms(f: ca.SX, x: ca.SX, x0: np.ndarray):
-    """``B(u, v)`` and ``C(u, v, w)`` of ``f`` at ``x0`` for real directions, as CasADi functions (AD)."""
+def multilinear_forms(f: ca.SX, x: ca.SX, x0: np.ndarray) -> tuple[Callable, Callable]:
+    """``B(a, b)`` and ``C(a, b, c)``: the second and third derivatives of ``f`` at ``x0`` as multilinear forms on
+    complex directions (CasADi AD on the real and imaginary parts)."""
     n = x.shape[0]
     u, v, w = ca.SX.sym("u", n), ca.SX.sym("v", n), ca.SX.sym("w", n)
     d1 = ca.jtimes(f, x, u)
@@ -145,7 +147,7 @@ def first_lyapunov(f: ca.SX, x: ca.SX, x0, A: np.ndarray | None = None) -> Lyapu
     evT, vecT = np.linalg.eig(A.T)
     p = vecT[:, np.argmin(np.abs(evT - np.conj(lam)))]  # A^T p = conj(lam) p, i.e. -i w p at a Hopf point
     p = p / np.conj(np.vdot(p, q))  # <p, q> = pbar^T q = 1
-    B, C = _forms(f, x, x0)
+    B, C = multilinear_forms(f, x, x0)
     n = A.shape[0]
     # at a weakly damped focus the same formula with A - Re(lam) I, whose pair is exactly +-i w (the coefficient of
     # the normal form the nearby Hopf point has, to first order in the distance)
@@ -186,7 +188,7 @@ def configured(cfg: Config, name: str, value: float) -> tuple[Config, float]:
     return cfg.with_overrides(gain_overrides(cfg, {name: float(value)})), 0.0
 
 
-def parametric_field(cfg: Config, name: str, values) -> ca.Function:
+def parametric_field(cfg: Config, name: str, values: np.ndarray) -> ca.Function:
     """``(x, mu) -> x'`` of the saturated closed loop (straight path) with parameter ``name`` set to ``mu``.
 
     For the gains and ``v0`` the model's parameter vector is affine in the parameter: it is interpolated between
@@ -197,11 +199,12 @@ def parametric_field(cfg: Config, name: str, values) -> ca.Function:
         raise ConfigError(f"{name}: not an entry of the model's parameter vector")
     a, b = float(values[0]), float(values[-1])
     ma, mb, mm = (ClosedLoop(configured(cfg, name, v)[0]) for v in (a, b, 0.5 * (a + b)))
-    if not (ma._c is mb._c is mm._c) or not np.allclose(mm.p, 0.5 * (ma.p + mb.p), rtol=1e-12, atol=1e-15):
+    affine = np.allclose(mm.p, 0.5 * (ma.p + mb.p), rtol=1e-12, atol=1e-15)
+    if not (ma.functions is mb.functions is mm.functions) or not affine:
         raise ConfigError(f"{name}: the model is not affine in it over [{a:g}, {b:g}]")
     mu = ca.SX.sym("mu")
     p = ca.DM(ma.p) + (mu - a) / (b - a) * ca.DM(mb.p - ma.p)
-    return ca.Function("F_mu", [ma.x, mu], [ma._c.F(ma.x, 0.0, p)])
+    return ca.Function("F_mu", [ma.x, mu], [ma.functions.F(ma.x, 0.0, p)])
 
 
 def critical_pair(model: ClosedLoop, kappa: float) -> tuple[complex | None, np.ndarray, np.ndarray]:

@@ -40,6 +40,7 @@ Wright's equation ``x' = -a x(t - 1) (1 + x)``: a supercritical Hopf point at ``
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -47,7 +48,8 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from analysis.errors import ConfigError
-from analysis.nonlinear.hopf import LyapunovCoefficient, _forms, normal_form_amplitude
+from analysis.model.closed_loop import ClosedLoop
+from analysis.nonlinear.hopf import LyapunovCoefficient, multilinear_forms, normal_form_amplitude
 
 __all__ = ["DelayHopf", "characteristic_roots", "closed_loop_delay_field", "delay_branch", "delay_hopf",
            "delay_lyapunov", "linear_parts"]
@@ -85,7 +87,7 @@ class DelayHopf(LyapunovCoefficient):
         return normal_form_amplitude(self.crossing_speed.real, self.c1.real, self.q, d_delay_s)
 
 
-def _characteristic(A: np.ndarray, Bd: np.ndarray, T: float):
+def _characteristic(A: np.ndarray, Bd: np.ndarray, T: float) -> Callable[[complex], np.ndarray]:
     n = A.shape[0]
     return lambda lam: lam * np.eye(n) - A - Bd * np.exp(-lam * T)
 
@@ -105,46 +107,77 @@ def _cheb(M: int) -> tuple[np.ndarray, np.ndarray]:
     return xs, D - np.diag(D.sum(axis=1))
 
 
-def characteristic_roots(A: np.ndarray, Bd: np.ndarray, T: float, M: int = 24, count: int = 6) -> np.ndarray:
-    """The ``count`` rightmost roots of ``det(lambda I - A - B_d exp(-lambda T)) = 0``, rightmost first.
+def _polish(chi, A: np.ndarray, Bd: np.ndarray, T: float, lam: complex) -> complex | None:
+    """Newton's method on ``det Delta`` from ``lam`` (the derivative by Jacobi's formula); None unless it converges
+    to a root (smallest singular value of ``Delta`` at most 1e-10 of the largest)."""
+    n = A.shape[0]
+    for _ in range(40):
+        try:
+            step = 1.0 / np.trace(np.linalg.solve(chi(lam), np.eye(n) + T * Bd * np.exp(-lam * T)))
+        except (np.linalg.LinAlgError, ZeroDivisionError):
+            break
+        lam = lam - step
+        if not np.isfinite(lam):
+            return None
+        if abs(step) <= 1e-14 * max(1.0, abs(lam)):
+            break
+    s = np.linalg.svd(chi(lam), compute_uv=False)
+    return complex(lam) if s[-1] <= 1e-10 * max(1.0, s[0]) else None
 
+
+def characteristic_roots(A: np.ndarray, Bd: np.ndarray, T: float, M: int = 24, count: int = 6) -> np.ndarray:
+    """The ``count`` rightmost roots of ``det(lambda I - A - B_d exp(-lambda T)) = 0``, rightmost first (1/s).
+
+    Parameters
+    ----------
+    A, Bd : numpy.ndarray
+        ``(n, n)`` Jacobians of the field in the present and in the delayed state.
+    T : float
+        The delay (s); at ``T = 0`` the roots are the eigenvalues of ``A + B_d``.
+    M : int
+        Chebyshev collocation degree (``M + 1`` nodes on ``[-T, 0]``).
+    count : int
+        How many roots to return (at ``T = 0``, at most ``n``).
+
+    Notes
+    -----
     The infinitesimal generator of the delay equation is discretised by Chebyshev collocation on ``[-T, 0]``
-    (Breda, Maset and Vermiglio, SIAM J. Sci. Comput. 27, 2005): ``M + 1`` nodes, the derivative at the inner nodes
-    and the equation ``phi'(0) = A phi(0) + B_d phi(-T)`` at ``theta = 0``. Its rightmost eigenvalues converge
-    spectrally in ``M``; each is then polished by Newton's method on ``det Delta``. At ``T = 0`` the roots are the
-    eigenvalues of ``A + B_d``.
+    (Breda, Maset and Vermiglio, SIAM J. Sci. Comput. 27, 2005): the derivative at the nodes ``theta_1 ...
+    theta_M`` (``theta_M = -T``) and the equation ``phi'(0) = A phi(0) + B_d phi(-T)`` at ``theta_0 = 0``. Its
+    rightmost eigenvalues converge spectrally in ``M``. The ``2 count + 4`` rightmost eigenvalues at degree ``M``
+    and at ``2 M`` are each polished by Newton's method on ``det Delta``; only those that converge to a root
+    (smallest singular value of ``Delta`` at most 1e-10 of the largest) are kept, once each (1e-8 relative).
+
+    Raises
+    ------
+    ConfigError
+        If fewer than ``count`` roots survive (the collocation is too coarse for this delay).
     """
     n = A.shape[0]
     if T <= 0.0:
         ev = np.linalg.eigvals(A + Bd)
         return ev[np.argsort(-ev.real)][:count]
-    xs, D = _cheb(M)
-    Dt = np.kron(D * (2.0 / T), np.eye(n))  # theta = T (x - 1) / 2
-    Dt[:n, :] = 0.0
-    Dt[:n, :n] = A
-    Dt[:n, M * n:] = Bd
-    ev = np.linalg.eigvals(Dt)
-    ev = ev[np.argsort(-ev.real)][:count]
     chi = _characteristic(A, Bd, T)
-    out = []
-    for lam in ev:
-        for _ in range(30):  # Newton on det Delta, the derivative by Jacobi's formula
-            Mx = chi(lam)
-            dM = np.eye(n) + T * Bd * np.exp(-lam * T)
-            try:
-                step = 1.0 / np.trace(np.linalg.solve(Mx, dM))
-            except np.linalg.LinAlgError:
-                break
-            lam = lam - step
-            if abs(step) <= 1e-14 * max(1.0, abs(lam)):
-                break
-        out.append(lam)
-    out = np.array(out)
-    return out[np.argsort(-out.real)]
+    roots: list[complex] = []
+    for m in (M, 2 * M):
+        _xs, D = _cheb(m)
+        Dt = np.kron(D * (2.0 / T), np.eye(n))  # theta = T (x - 1) / 2: node 0 is theta = 0, node m is -T
+        Dt[:n, :] = 0.0
+        Dt[:n, :n] = A
+        Dt[:n, m * n:] = Bd
+        ev = np.linalg.eigvals(Dt)
+        for lam in ev[np.argsort(-ev.real)][:2 * count + 4]:
+            r = _polish(chi, A, Bd, T, lam)
+            if r is not None and all(abs(r - q) > 1e-8 * max(1.0, abs(q)) for q in roots):
+                roots.append(r)
+    if len(roots) < count:
+        raise ConfigError(f"characteristic roots at T = {T:.6g} s: {len(roots)} of {count} found; raise M = {M}")
+    out = np.array(roots)
+    return out[np.argsort(-out.real)][:count]
 
 
-def linear_parts(G: ca.SX, x: ca.SX, y: ca.SX, x0) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B_d) = (dG/dx, dG/dy)`` at ``x = y = x0``."""
+def linear_parts(G: ca.SX, x: ca.SX, y: ca.SX, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B_d) = (dG/dx, dG/dy)`` at ``x = y = x0`` (``G`` in the present state ``x`` and the delayed ``y``)."""
     x0 = np.asarray(x0, dtype=float).ravel()
     z = ca.vertcat(x, y)
     Jz = np.array(ca.Function("J", [z], [ca.jacobian(G, z)])(np.concatenate([x0, x0])))
@@ -152,7 +185,10 @@ def linear_parts(G: ca.SX, x: ca.SX, y: ca.SX, x0) -> tuple[np.ndarray, np.ndarr
 
 
 def delay_branch(A: np.ndarray, Bd: np.ndarray, values: np.ndarray) -> dict:
-    """The rightmost complex characteristic root (``re``, ``im``) and the spectral abscissa at each delay of ``values``.
+    """Rightmost complex root (``re``, ``im``, 1/s) and spectral abscissa at each delay of ``values`` (s).
+
+    The arrays are keyed like :func:`analysis.nonlinear.hopf.branch`; the rightmost complex root may belong to
+    different pairs at different delays (a pair entering from the left can overtake the slow one).
     """
     re, im, absc = [], [], []
     for T in np.asarray(values, dtype=float):
@@ -163,6 +199,11 @@ def delay_branch(A: np.ndarray, Bd: np.ndarray, values: np.ndarray) -> dict:
         absc.append(float(r[0].real))
     return dict(values=np.asarray(values, dtype=float), re=np.array(re), im=np.array(im),
                 spectral_abscissa=np.array(absc))
+
+
+def _sampled(v: np.ndarray, mu: complex, T: float) -> np.ndarray:
+    """The function ``theta -> exp(mu theta) v`` on ``[-T, 0]`` at the two points ``G`` reads: ``(v, exp(-mu T) v)``."""
+    return np.concatenate([v, v * np.exp(-mu * T)])
 
 
 def delay_lyapunov(G: ca.SX, x: ca.SX, y: ca.SX, x0, T: float, omega: float) -> DelayHopf:
@@ -199,15 +240,12 @@ def delay_lyapunov(G: ca.SX, x: ca.SX, y: ca.SX, x0, T: float, omega: float) -> 
     p = _null(M.conj().T)  # p^H Delta(i w) = 0
     dD = np.eye(n) + T * Bd * np.exp(-lam * T)
     p = p / np.conj(np.vdot(p, dD @ q))  # p^H Delta'(i w) q = 1
-    B, C = _forms(G, z, np.concatenate([x0, x0]))
+    B, C = multilinear_forms(G, z, np.concatenate([x0, x0]))
 
-    def fn(v: np.ndarray, mu: complex) -> np.ndarray:  # (v, exp(mu * -T) v): a function exp(mu theta) v sampled
-        return np.concatenate([v, v * np.exp(-mu * T)])
-
-    phi, phib = fn(q, lam), fn(np.conj(q), -lam)
+    phi, phib = _sampled(q, lam, T), _sampled(np.conj(q), -lam, T)
     h20 = np.linalg.solve(D(2 * lam), B(phi, phi))
     h11 = np.linalg.solve(D(0.0), B(phi, phib))
-    c1 = 0.5 * np.vdot(p, C(phi, phi, phib) + B(phib, fn(h20, 2 * lam)) + 2 * B(phi, fn(h11, 0.0)))
+    c1 = 0.5 * np.vdot(p, C(phi, phi, phib) + B(phib, _sampled(h20, 2 * lam, T)) + 2 * B(phi, _sampled(h11, 0.0, T)))
     speed = -np.vdot(p, lam * Bd @ q * np.exp(-lam * T)) / np.vdot(p, dD @ q)
     return DelayHopf(delay_s=float(T), omega_rad_s=float(omega), l1=float(c1.real / omega), c1=complex(c1),
                      crossing_speed=complex(speed), q=q, p=p)
@@ -235,13 +273,13 @@ def delay_hopf(G: ca.SX, x: ca.SX, y: ca.SX, x0, T0: float, omega0: float) -> De
     return delay_lyapunov(G, x, y, x0, float(T), float(w))
 
 
-def closed_loop_delay_field(model, kappa: float = 0.0) -> tuple[ca.SX, ca.SX, ca.SX, np.ndarray]:
+def closed_loop_delay_field(model: ClosedLoop, kappa: float = 0.0) -> tuple[ca.SX, ca.SX, ca.SX, np.ndarray]:
     """``(G, x, y, x_eq)`` of the closed loop with a steering delay: ``G = f_open(x, delta_cmd_free(y))``.
 
     ``model`` is an :class:`analysis.model.closed_loop.ClosedLoop`; the law is the saturation-free command (the
     saturations are inactive at the equilibrium, so the fields agree in a neighbourhood of it).
     """
-    c = model._c
+    c = model.functions
     y = ca.SX.sym("y", model.n_states)
     u = c.D_free(y, kappa, model.p)
     G = c.open_loop(model.x, u, kappa, model.p)
