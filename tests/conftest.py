@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+# every test builds its report sections afresh (and the CLI subprocesses inherit this); the memo's own test turns
+# it back on with a private cache folder
+os.environ["BSRVH_REPORT_MEMO"] = "0"
 
 from analysis.config.params import load_config
 

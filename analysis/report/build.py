@@ -32,6 +32,7 @@ from analysis.config.provenance import package_provenance, provenance
 from analysis.config.params import Config, load_config
 from analysis.errors import ConfigError
 from analysis.report import findings as report_findings
+from analysis.report import memo as report_memo
 from analysis.report import sections as report_sections
 from analysis.report.context import ROA_SETTINGS, Context, Report, estimate_roa
 from analysis.report.summary import summary_section
@@ -121,8 +122,12 @@ def staged_output(out_dir: str):
         shutil.rmtree(stage, ignore_errors=True)
 
 
+#: Sections that read the N = 3 worker's result.
+WORKER_N3_SECTIONS = ("roa", "casadi")
+
+
 def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool = True,
-                 config_path: str | None = None) -> Report:
+                 config_path: str | None = None, memo: bool = True) -> Report:
     """Build every section for the configurations ``{N: Config}``, writing figures into ``out_dir/figures``.
 
     Parameters
@@ -138,6 +143,10 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
         processes (module docstring).
     config_path : str, optional
         The ``--config`` file the configurations came from (named, hashed and diffed in the report).
+    memo : bool
+        Reuse the sections stored by an earlier build of the same code and configurations, and store the sections
+        built now (:mod:`analysis.report.memo`; also off with ``BSRVH_REPORT_MEMO=0``). The findings and the
+        summary are always rebuilt.
     """
     from tqdm import tqdm
 
@@ -147,28 +156,45 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     ctx = Context(cfgs, out_dir, lambda s: bar.set_postfix_str(s, refresh=True))
     user_n = load_config(config_path).N if config_path is not None else None  # the file is read once
     ctx.provenance = {n: provenance(c, config_path if n == user_n else None) for n, c in cfgs.items()}
+    memo = memo and report_memo.enabled()
+    keys = {key: report_memo.section_key(key, cfgs, report_memo.code_digest()) for key, _ in steps} if memo else {}
+    hits = {k: e for k, e in ((k, report_memo.load(v)) for k, v in keys.items()) if e is not None}
     pool, offloaded = None, None
+    todo_offloaded = tuple(k for k in OFFLOADED if k not in hits)
     if parallel:
         pool = ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork"))
-        if 3 in cfgs:
+        if 3 in cfgs and any(k not in hits for k in WORKER_N3_SECTIONS):
             ctx.worker = pool.submit(_worker_n3, cfgs[3])
-        offloaded = pool.submit(_worker_sections, cfgs, out_dir, OFFLOADED)
-    sections, times, completed = [], {}, False
+        if todo_offloaded:
+            offloaded = pool.submit(_worker_sections, cfgs, out_dir, todo_offloaded)
+    sections, times, completed, reused = [], {}, False, []
     try:
         for key, fn in steps:
-            if offloaded is not None and key in OFFLOADED:
+            if offloaded is not None and key in todo_offloaded:
                 continue  # collected below, after the calling process's own sections
             t1 = time.perf_counter()
             ctx.progress(key)
-            sections.append(fn(ctx))
+            if key in hits:
+                report_memo.restore(hits[key], out_dir)
+                sections.append(hits[key].section)
+                hits[key].apply(ctx.results)
+                reused.append(key)
+            else:
+                before = report_memo.snapshot(ctx.results)
+                sections.append(fn(ctx))
+                if memo:  # with what it added to ctx.results (later sections and the findings read it)
+                    new, merged = report_memo.changes(before, ctx.results)
+                    report_memo.store(keys[key], sections[-1], new, out_dir, merged)
             times[key] = round(time.perf_counter() - t1, 2)
             bar.update(1)
         if offloaded is not None:
-            ctx.progress("waiting for " + ", ".join(OFFLOADED))
+            ctx.progress("waiting for " + ", ".join(todo_offloaded))
             for key, (sec, data, seconds) in offloaded.result().items():
                 sections.append(sec)
                 if data is not None:
                     ctx.results[key] = data
+                if memo:
+                    report_memo.store(keys[key], sec, {} if data is None else {key: data}, out_dir)
                 times[key] = seconds  # the section's own build time, in the worker
                 bar.update(1)
         t1 = time.perf_counter()
@@ -188,6 +214,7 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
                     proc.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
     meta = dict(trailers=sorted(cfgs), section_times_s=times, build_time_s=round(time.perf_counter() - t0, 2),
+                sections_reused=reused,
                 configs={str(n): c.to_dict() for n, c in cfgs.items()},
                 provenance={str(n): p for n, p in ctx.provenance.items()}, **package_provenance())
     return Report(sections=sections, meta=meta)

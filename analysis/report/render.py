@@ -107,6 +107,13 @@ def _html_block(b: dict, out_dir: str, findings: bool) -> str:
     raise ValueError(f"unknown block kind {k!r}")
 
 
+def _reused(m: dict) -> str:
+    """The sentence naming the sections taken from the memo of an earlier identical build ('' if none)."""
+    r = m.get("sections_reused") or []
+    return ("" if not r else f" Reused unchanged from an earlier build of the same code and configurations "
+            f"(analysis.report.memo; `bsrvh report --recompute` rebuilds them): {', '.join(r)}.")
+
+
 def to_html(rep: Report, out_dir: str) -> str:
     """The whole report as one HTML page (figures read from ``out_dir`` and embedded)."""
     m = rep.meta
@@ -115,7 +122,7 @@ def to_html(rep: Report, out_dir: str) -> str:
     parts = [f"<h1>BS-RVH stability report</h1><p class='meta'>N = {', '.join(map(str, m.get('trailers', [])))}; "
              f"bsrvh {html.escape(str(m.get('version')))}, commit {html.escape(str(m.get('commit')))}; sections built in {m.get('build_time_s', 0):.1f} s "
              f"({len(live)} of {len(rep.sections)} sections available). Reproduce with <code>bsrvh report</code>."
-             f"</p><nav>{nav}</nav>"]
+             f"{html.escape(_reused(m)).replace('`', '')}</p><nav>{nav}</nav>"]
     for s in rep.sections:
         parts.append(f'<section id="{s.key}"><h2>{html.escape(s.title)}</h2>')
         if not s.available:
@@ -137,7 +144,7 @@ def to_markdown(rep: Report) -> str:
     m = rep.meta
     out = ["# BS-RVH stability report", "",
            f"N = {', '.join(map(str, m.get('trailers', [])))}; bsrvh {m.get('version')}, commit {m.get('commit')}; sections built in "
-           f"{m.get('build_time_s', 0):.1f} s. Reproduce with `bsrvh report`.", ""]
+           f"{m.get('build_time_s', 0):.1f} s. Reproduce with `bsrvh report`.{_reused(m)}", ""]
     for s in rep.sections:
         out += [f"## {s.title}", ""]
         if not s.available:

@@ -1,4 +1,4 @@
-"""``bsrvh report [--config FILE] [--out DIR] [--serial] [--no-progress]``: the stability report.
+"""``bsrvh report [--config FILE] [--out DIR] [--serial] [--recompute] [--no-progress]``: the stability report.
 
 Writes ``DIR/report.html`` (self-contained), ``DIR/report.md`` with ``DIR/figures/*.png`` and
 ``DIR/report.json``; prints the wall time. The report is built in a temporary folder inside ``DIR`` and
@@ -21,6 +21,9 @@ def register(sub) -> None:
                    help="TOML file overriding the embedded default of its N (2 or 3; other N: that config only)")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT}/)")
     p.add_argument("--serial", action="store_true", help="no worker process for the N = 3 region of attraction")
+    p.add_argument("--recompute", action="store_true",
+                   help="rebuild every section instead of reusing those stored by an earlier build of the same code "
+                        "and configurations (analysis.report.memo)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 
@@ -39,7 +42,7 @@ def run(args) -> int:
     input_valid()
     with staged_output(args.out) as stage:  # nothing in --out changes unless the whole report is built
         rep = build_report(cfgs, stage, progress=not args.no_progress, parallel=not args.serial,
-                           config_path=args.config)
+                           config_path=args.config, memo=not args.recompute)
         staged = write_report(rep, stage)
         wall = round(time.perf_counter() - t0, 2)
         # the JSON gets the final wall time, measured after the HTML and Markdown were written
@@ -55,6 +58,9 @@ def run(args) -> int:
     for p in paths:
         print(p)
     print(f"sections: {len(live)} available" + (f", omitted (nothing to show): {', '.join(missing)}" if missing else ""))
+    reused = rep.meta.get("sections_reused") or []
+    if reused:
+        print(f"reused from an earlier identical build: {', '.join(reused)} (--recompute rebuilds them)")
     print(f"wall time: {wall:.1f} s ({os.cpu_count()} CPUs)")
     sys.stdout.flush()
     return 0
