@@ -18,8 +18,10 @@ nearest reference point, Eq. (28) and the Euler step at ``run.dt_s``), stepped f
 every :data:`SOLVE_EVERY` simulator steps (0.1 s) and its first input held in between. The plant options of the
 configuration reach it as they reach the compiled laws: with ``[sensing]`` the NMPC sees the measured state
 (:func:`analysis.sim.loop.measure`, numba's generator seeded with ``sensing.seed``; RMSE_y and |psi|max are the
-true ones), ``actuator.steering_delay_s`` delays its input by whole steps on the simulator's command line, and
-hitch offsets act on the plant while the prediction model stays on-axle (as the laws do).
+true ones) through an extended Kalman filter on the chain (:mod:`analysis.studies.estimator`; the compiled laws
+read the raw measurement, as the paper's law is published), ``actuator.steering_delay_s`` delays its input by
+whole steps on the simulator's command line, and hitch offsets act on the plant while the prediction model stays
+on-axle (as the laws do).
 """
 
 from __future__ import annotations
@@ -161,13 +163,19 @@ def run_nmpc(cfg: Config, path) -> dict:
     N = cfg.N
     state = default_initial_state(setup).astype(float)
     nxt, pos, vel, trig, _errs, _stage = scratch(state)
-    meas, pos_m, vel_m, trig_m, _e, _s = scratch(state)
+    meas = scratch(state)[0]
     if m.sensed:
         _seed_numba(m.seed)
     buf = np.full(cmd_line.delay + 1, cmd_line.delta_ref)
     # the prediction model stays on-axle, as the laws do (the plant's offsets act through the kernel's m.a)
     ctrl = NMPC(cfg.with_overrides({"vehicle": {"hitch_offsets_m": [0.0] * N}}) if any(cfg.vehicle.hitch_offsets_m)
                 else cfg)
+    ekf = None
+    if m.sensed:  # the NMPC plans from a filtered state (analysis.studies.estimator), predicting like the NMPC
+        from analysis.studies.estimator import ChainEKF
+
+        ekf = ChainEKF.from_config(cfg, make_setup(ctrl.cfg, path, controller="lqr").model)
+        est, pos_e, vel_e, trig_e, _e2, _s2 = scratch(state)
     ks, xs_tab, ds_tab, S_tab = _schedule(cfg)
     ds_path = float(ref.s[1] - ref.s[0])
     ahead = np.round(abs(cfg.run.v0_m_s) * STEP_S * np.arange(HORIZON + 1) / ds_path).astype(int)
@@ -184,10 +192,12 @@ def run_nmpc(cfg: Config, path) -> dict:
             status = "jackknife"
             break
         seen, p_seen = state, pos
-        if m.sensed:  # the controller sees the measured state; RMSE_y and |psi|max are the true ones
+        if m.sensed:  # the controller sees the filtered measurement; RMSE_y and |psi|max are the true ones
             measure(state, m.sense, meas)
-            chain_geometry(meas, m.L, m.a, m.v0, pos_m, vel_m, trig_m)
-            seen, p_seen = meas, pos_m
+            ekf.update(meas)
+            est[:] = ekf.state
+            chain_geometry(est, m.L, m.a, m.v0, pos_e, vel_e, trig_e)
+            seen, p_seen = est, pos_e
         j = nearest_in_window(p_seen[N, 0], p_seen[N, 1], ref.x, ref.y, j, ref.window, ref.step_max)
         xr, yr, thr = reference_point(p_seen[N, 0], p_seen[N, 1], ref.x, ref.y, ref.theta, j, ref.interpolate)
         e_y = pose_errors(pos[N, 0], pos[N, 1], 0.0, xr, yr, thr)[0]  # the true lateral error
@@ -218,6 +228,8 @@ def run_nmpc(cfg: Config, path) -> dict:
         effort += abs(new - delta)
         limited += abs(new - delta) >= m.rate_dt * (1 - 1e-9)
         delta = new
+        if ekf is not None:
+            ekf.predict(delta)
         euler_step(state, m.L, m.a, m.tan_alpha, m.v0, delta, m.dt, vel, trig, nxt)
         state, nxt = nxt, state
     wall = time.perf_counter() - t0
