@@ -11,10 +11,12 @@ from __future__ import annotations
 from analysis.config.methods import BifurcationSettings
 from analysis.report.context import Context, Section, omitted, length_text
 
-__all__ = ["RANGES", "REPORT_SETTINGS", "bifurcation_section"]
+__all__ = ["DELAY_RANGE", "RANGES", "REPORT_SETTINGS", "bifurcation_section"]
 
 #: K_head range per gain set (1/s): around each nominal value, wide enough to reach the Hopf point.
 RANGES = {"bsrvh": (0.3, 1.5), "bsrvh-ff-robust": (0.02, 0.6)}
+#: Steering-delay range of the delay Hopf table (s).
+DELAY_RANGE = (0.0, 1.0)
 #: Fewer parameter values than the CLI's default.
 REPORT_SETTINGS = BifurcationSettings(points=21, map_grid=31)
 
@@ -63,6 +65,16 @@ def bifurcation_section(ctx: Context) -> Section:
                         f"{label}, N = 2: the equilibrium and the orbits against K_head (Hopf point and fold of "
                         "cycles marked), the critical pair, the orbit at the nominal gains over the simulated basin in "
                         "(e_y, e_theta), and the describing function against the loop's Nyquist curve."))
+    delay_rows = []
+    for label, cfg in gain_sets(ctx.cfgs[2], "both").items():  # the steering delay: a delay differential equation
+        ctx.progress(f"bifurcation: {label}, delay")
+        res = bifurcation_study(cfg, "delay", *DELAY_RANGE, label=label, settings=REPORT_SETTINGS)
+        data[f"{label}_delay"] = dict(hopf_points=[h.to_dict() for h in res.hopf_points])
+        for h in res.hopf_points:
+            delay_rows.append([label, f"{h.value:.6g} s", f"{h.omega_rad_s:.4g} rad/s", f"{h.crossing_speed:+.4g}",
+                               f"{h.l1:+.4g}", h.criticality])
+        if not res.hopf_points:
+            delay_rows.append([label, f"none in {DELAY_RANGE}", "-", "-", "-", "-"])
     sec.table([
         "gains", "K_head", "Hopf point in K_head", "fold of cycles", "CT orbit at nominal: e_y amplitude, period, "
         "multiplier", "Euler-map orbit (Poincare fixed point)", "describing function",
@@ -70,6 +82,12 @@ def bifurcation_section(ctx: Context) -> Section:
         rows, "N = 2, straight line. The e_y amplitude of the orbit is smaller than the basin's extent "
         "along the e_y axis: the orbit carries hitch angles (psi_1 up to 0.11 rad at the paper's gains), while the "
         "axis starts with the chain straight; the axis meets the orbit's stable manifold further out.")
+    sec.table(["gains", "Hopf point in the steering delay T*", "omega", "dRe(lambda)/dT [1/s^2]", "l1", "kind"],
+              delay_rows, "N = 2, straight line. With a steering delay the loop is the delay differential equation "
+              "x'(t) = G(x(t), x(t - T)); its roots come from a Chebyshev collocation of the generator polished by "
+              "Newton, T* is the delay margin of the loop broken at the steering input, and l1 is the DDE "
+              "centre-manifold coefficient (checked against Wright's equation and a simulation of the delay "
+              "equation, docs/bifurcation.md). l1 > 0: even the smooth loop has an unstable cycle just below T*.")
     for file, caption in figures:
         sec.figure(file, caption)
     sec.data = data
