@@ -51,11 +51,11 @@ def _errors(steps: int = 3000, burn: int = 200):
 
 
 def test_filter_averages_the_noise_down_without_bias():
-    """2 cm and 0.5 deg of noise: the filtered position is within 0.3 of the raw error's spread and the hitch angles
-    within 0.4 (measured: 0.16 and 0.26), the mean errors below 1 mm and 0.05 deg."""
+    """2 cm and 0.5 deg of noise: the filtered position is within 0.3 of the raw error's spread, the tractor heading
+    and the hitch angles within 0.4 (measured: 0.16, 0.21 and 0.26), the mean errors below 1 mm and 0.05 deg."""
     raw, fil = _errors()
     ratio = fil.std(axis=0) / raw.std(axis=0)
-    assert np.all(ratio[:2] < 0.3) and np.all(ratio[3:] < 0.4)
+    assert np.all(ratio[:2] < 0.3) and ratio[2] < 0.4 and np.all(ratio[3:] < 0.4)
     assert np.all(np.abs(fil.mean(axis=0)[:2]) < 1e-3)
     assert np.all(np.abs(fil.mean(axis=0)[2:]) < math.radians(0.05))
     assert raw.std(axis=0)[0] == pytest.approx(0.02, rel=0.1)  # the noise is the configured one
@@ -64,7 +64,7 @@ def test_filter_averages_the_noise_down_without_bias():
 def test_a_filter_that_trusts_the_sensors_does_not_average(monkeypatch):
     """The check can fail: with a process noise far above the sensor noise the filter follows the measurement, and
     the spread ratio is near 1."""
-    monkeypatch.setattr(est, "PROCESS_STD", (1.0, 1.0))
+    monkeypatch.setattr(est, "PROCESS_STD", (10.0, 10.0))
     raw, fil = _errors(steps=1200)
     assert np.all(fil.std(axis=0)[:2] / raw.std(axis=0)[:2] > 0.8)
 

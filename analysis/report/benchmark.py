@@ -10,7 +10,8 @@ from analysis.report.context import Context, Section, omitted, length_text
 
 __all__ = ["REPORT_CONTROLLERS", "benchmark_section"]
 
-#: The controllers ranked in the report (NMPC is not implemented yet).
+#: The controllers ranked in the report. The NMPC (``bsrvh benchmark --controllers nmpc``) is left out: about 25 ms per
+#: solve makes its 100-path run take hours (docs/benchmark.md).
 REPORT_CONTROLLERS = ("bsrvh", "bsrvh-ff", "curv", "dse", "lqr")
 
 

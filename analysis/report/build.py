@@ -53,17 +53,20 @@ OFFLOADED = ("robustness", "bifurcation")
 
 
 def _worker_sections(cfgs: dict, out_dir: str, keys: tuple) -> dict:
-    """Build the sections ``keys`` in a worker process: ``{key: (Section, ctx.results[key] or None, seconds)}``.
+    """Build the sections ``keys`` in a worker process: ``{key: (Section, ctx.results[key] or None, seconds,
+    proofs cut short on their wall-time limit)}``.
 
     The figures go to the same folder as the calling process's; the result data go back with the section.
     """
+    from analysis.roa.interval import certify
+
     ctx = Context(cfgs, out_dir, lambda s: None)
     out = {}
     for key, fn in report_sections.STEPS:
         if key in keys:
-            t = time.perf_counter()
+            t, stops = time.perf_counter(), certify.TIME_STOPS
             sec = fn(ctx)
-            out[key] = (sec, ctx.results.get(key), round(time.perf_counter() - t, 2))
+            out[key] = (sec, ctx.results.get(key), round(time.perf_counter() - t, 2), certify.TIME_STOPS - stops)
     return out
 
 
@@ -123,7 +126,7 @@ def staged_output(out_dir: str):
 
 
 #: Sections that read the N = 3 worker's result.
-WORKER_N3_SECTIONS = ("roa", "casadi")
+WORKER_N3_SECTIONS = ("equilibria", "roa", "casadi")
 
 
 def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool = True,
@@ -144,8 +147,9 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     config_path : str, optional
         The ``--config`` file the configurations came from (named, hashed and diffed in the report).
     memo : bool
-        Reuse the sections stored by an earlier build of the same code and configurations, and store the sections
-        built now (:mod:`analysis.report.memo`; also off with ``BSRVH_REPORT_MEMO=0``). The findings and the
+        Reuse the sections stored by an earlier build of the same code and configurations (False:
+        ``--recompute``, build every section). Either way the sections built now are stored
+        (:mod:`analysis.report.memo`); ``BSRVH_REPORT_MEMO=0`` neither reads nor writes. The findings and the
         summary are always rebuilt.
     """
     from tqdm import tqdm
@@ -156,9 +160,14 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
     ctx = Context(cfgs, out_dir, lambda s: bar.set_postfix_str(s, refresh=True))
     user_n = load_config(config_path).N if config_path is not None else None  # the file is read once
     ctx.provenance = {n: provenance(c, config_path if n == user_n else None) for n, c in cfgs.items()}
-    memo = memo and report_memo.enabled()
-    keys = {key: report_memo.section_key(key, cfgs, report_memo.code_digest()) for key, _ in steps} if memo else {}
-    hits = {k: e for k, e in ((k, report_memo.load(v)) for k, v in keys.items()) if e is not None}
+    from analysis.roa.interval import certify
+
+    storing = report_memo.enabled()
+    keys = ({key: report_memo.section_key(key, cfgs, report_memo.code_digest(), ctx.provenance) for key, _ in steps}
+            if storing else {})
+    hits = ({k: e for k, e in ((k, report_memo.load(v)) for k, v in keys.items()) if e is not None}
+            if memo and storing else {})
+    tainted = False  # a proof cut short by its wall-time limit: this and every later section are not stored
     pool, offloaded = None, None
     todo_offloaded = tuple(k for k in OFFLOADED if k not in hits)
     if parallel:
@@ -179,22 +188,24 @@ def build_report(cfgs: dict, out_dir: str, progress: bool = True, parallel: bool
                 sections.append(hits[key].section)
                 hits[key].apply(ctx.results)
                 reused.append(key)
+                times[key] = hits[key].seconds  # the build time when it was computed
             else:
-                before = report_memo.snapshot(ctx.results)
+                before, stops = report_memo.snapshot(ctx.results), certify.TIME_STOPS
                 sections.append(fn(ctx))
-                if memo:  # with what it added to ctx.results (later sections and the findings read it)
+                times[key] = round(time.perf_counter() - t1, 2)
+                tainted = tainted or certify.TIME_STOPS > stops or not report_memo.reproducible(sections[-1].data)
+                if storing and not tainted:  # with what it added to ctx.results (later sections read it)
                     new, merged = report_memo.changes(before, ctx.results)
-                    report_memo.store(keys[key], sections[-1], new, out_dir, merged)
-            times[key] = round(time.perf_counter() - t1, 2)
+                    report_memo.store(keys[key], sections[-1], new, out_dir, merged, times[key])
             bar.update(1)
         if offloaded is not None:
             ctx.progress("waiting for " + ", ".join(todo_offloaded))
-            for key, (sec, data, seconds) in offloaded.result().items():
+            for key, (sec, data, seconds, stops) in offloaded.result().items():
                 sections.append(sec)
                 if data is not None:
                     ctx.results[key] = data
-                if memo:
-                    report_memo.store(keys[key], sec, {} if data is None else {key: data}, out_dir)
+                if storing and not tainted and not stops and report_memo.reproducible(sec.data):  # read no other
+                    report_memo.store(keys[key], sec, {} if data is None else {key: data}, out_dir, None, seconds)
                 times[key] = seconds  # the section's own build time, in the worker
                 bar.update(1)
         t1 = time.perf_counter()

@@ -6,17 +6,20 @@ front of it. Its state is the simulator's, ``s = (x_0, y_0, theta_0 ... theta_N)
 
 - **the process model:** the simulator's own Euler step (:func:`analysis.model.kernel.euler_step`) with the
   steering angle that was applied. The geometry is the *controller's* model: on-axle hitches when the NMPC
-  predicts on-axle, never the plant's unknown offsets. The Jacobian is by central differences (``n + 1``
-  evaluations of the step);
+  predicts on-axle, never the plant's unknown offsets (the configured slip angles are modelled, as the step
+  does). The Jacobian is by central differences (``2 n + 1`` evaluations of the step);
 - **the measurement:** what :func:`analysis.sim.loop.measure` returns, ``z = (x_0, y_0, theta_0, psi_1 ...
   psi_N)`` with ``psi_i = theta_{i-1} - theta_i``. That is linear in ``s``; the angle innovations are wrapped to
-  (-pi, pi];
+  [-pi, pi];
 - **the noise covariances:** ``R`` from ``[sensing]``, the variances of the position, heading and hitch noise,
-  plus ``q^2 / 12`` of the encoder quantiser of resolution ``q``. The biases are not modelled. ``Q`` per step is
-  :data:`PROCESS_STD`: (1 mm, 1 mm, 0.05 deg per body). It covers the model errors the filter cannot know (offsets,
-  slip, speed): small against ``R``, so the filter averages the noise over many steps.
+  plus ``q^2 / 12`` of the encoder quantiser of resolution ``q`` (treated as white, which it is not when the noise
+  is far below ``q``). The biases are not modelled. ``Q`` is white process noise of intensity
+  :data:`PROCESS_STD` per square root of a second, so ``Q = diag(PROCESS_STD^2) dt`` per step: 1 mm on each
+  position coordinate and 0.05 deg on each heading per step of 0.02 s. It covers the model errors the filter cannot
+  know (offsets, speed), and is small against ``R``, so the filter averages the noise over many steps.
 
-The filter starts at the first measurement with covariance ``R`` (the headings from the measured hitch angles).
+The filter starts at the first measurement, with covariance ``H^-1 R H^-T`` (the headings are rebuilt from the
+measured hitch angles).
 
 Examples
 --------
@@ -32,6 +35,7 @@ Examples
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -39,8 +43,8 @@ from analysis.config.params import Config
 
 __all__ = ["ChainEKF", "PROCESS_STD"]
 
-#: Process-noise standard deviation per simulator step: position (m) and each heading (rad).
-PROCESS_STD = (1e-3, math.radians(0.05))
+#: Process-noise intensity: position (m / sqrt(s)) and each heading (rad / sqrt(s)); 1 mm and 0.05 deg per 0.02 s step.
+PROCESS_STD = (1e-3 / math.sqrt(0.02), math.radians(0.05) / math.sqrt(0.02))
 
 
 class ChainEKF:
@@ -56,6 +60,15 @@ class ChainEKF:
         Simulator step, s.
     r_std : numpy.ndarray
         Measurement noise standard deviations of ``(x_0, y_0, theta_0, psi_1 .. psi_N)``, m and rad (each > 0).
+
+    Attributes
+    ----------
+    state : numpy.ndarray or None
+        The estimate ``(x_0, y_0, theta_0 .. theta_N)`` (m, rad); None before the first :meth:`update`.
+    P : numpy.ndarray or None
+        Its covariance.
+    H, R, Q : numpy.ndarray
+        Measurement matrix, measurement covariance and process covariance per step.
     """
 
     def __init__(self, L: np.ndarray, a: np.ndarray, tan_alpha: np.ndarray, v0: float, dt: float,
@@ -67,7 +80,7 @@ class ChainEKF:
         n = self.L.size + 2  # x, y and N + 1 headings
         self.n = n
         self.R = np.diag(np.asarray(r_std, dtype=float) ** 2)
-        self.Q = np.diag([PROCESS_STD[0] ** 2] * 2 + [PROCESS_STD[1] ** 2] * (n - 2))
+        self.Q = np.diag([PROCESS_STD[0] ** 2] * 2 + [PROCESS_STD[1] ** 2] * (n - 2)) * self.dt
         H = np.zeros((n, n))
         H[0, 0] = H[1, 1] = H[2, 2] = 1.0
         for i in range(1, n - 2):  # psi_i = theta_{i-1} - theta_i
@@ -78,7 +91,7 @@ class ChainEKF:
         self._work = scratch(np.zeros(n))
 
     @classmethod
-    def from_config(cls, cfg: Config, model=None) -> "ChainEKF":
+    def from_config(cls, cfg: Config, model: Any = None) -> ChainEKF:
         """The filter of ``cfg``'s sensors, predicting with ``model`` (an :class:`analysis.sim.loop.Model`: its ``L``,
         ``a``, ``tan_alpha``, ``v0`` and ``dt``; default: the simulator model of ``cfg`` with its hitches on-axle)."""
         if model is None:
@@ -98,6 +111,7 @@ class ChainEKF:
         return self.H @ meas_state
 
     def _step(self, s: np.ndarray, delta: float) -> np.ndarray:
+        """The simulator's Euler step of state ``s`` under steering angle ``delta`` (a new array)."""
         from analysis.model.kernel import chain_geometry, euler_step
 
         nxt, pos, vel, trig, _e, _g = self._work

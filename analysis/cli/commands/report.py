@@ -23,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("--serial", action="store_true", help="no worker process for the N = 3 region of attraction")
     p.add_argument("--recompute", action="store_true",
                    help="rebuild every section instead of reusing those stored by an earlier build of the same code "
-                        "and configurations (analysis.report.memo)")
+                        "and configurations, and store them again (analysis.report.memo)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 

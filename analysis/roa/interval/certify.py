@@ -39,6 +39,10 @@ from analysis.config.params import Config
 from analysis.errors import ConfigError
 
 from . import prove
+
+#: Certificates this process cut short on their wall-time safety limit (load-dependent results: the report's
+#: section memo does not store a section during which this grew).
+TIME_STOPS = 0
 from .lyapunov import Quadratic, candidates, sampled_level
 from .problem import MODEL_TEXT, Problem, build_problem
 
@@ -291,6 +295,9 @@ def certify_problem(pb: Problem, N: int, level: float | None = None, settings: P
     stopped_by = "time" if (bs.stopped_by == "time" or arb_cut) else bs.stopped_by
     budget = {"max_boxes": s.max_boxes, "budget_s": s.budget_s, "stopped_by": stopped_by,
               "reproducible": stopped_by != "time"}
+    if stopped_by == "time":
+        global TIME_STOPS
+        TIME_STOPS += 1
     return Certificate(
         model=pb.model, N=N, kappa=pb.kappa, names=pb.names, x_eq=pb.x_eq, quadratic=q, level=proved_level,
         level_requested=target, verdict=verdict, rho=con.rho, contraction=con, witness=w_best, witness_V=wV,
