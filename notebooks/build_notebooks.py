@@ -248,6 +248,17 @@ res = bifurcation_study(cfg, "K_head", 0.3, 1.5, settings=BifurcationSettings(po
 print(res.to_text())
 fig = res.plot()
 plt.show()"""),
+    ("md", """With a steering delay T the loop is a delay differential equation, x'(t) = G(x(t), x(t - T)). Its Hopf point is
+the delay margin, and its first Lyapunov coefficient comes from the DDE centre-manifold reduction
+(`analysis.nonlinear.hopf_delay`). Unlike every Hopf point in a gain, it is subcritical even without the saturation:"""),
+    ("code", """from analysis.nonlinear.hopf_delay import characteristic_roots, closed_loop_delay_field, delay_hopf, linear_parts
+
+G, x, y, x_eq = closed_loop_delay_field(ClosedLoop(cfg))
+h = delay_hopf(G, x, y, x_eq, 0.47, 1.79)
+print(f"T* = {h.delay_s:.6f} s, omega = {h.omega_rad_s:.4f} rad/s, l1 = {h.l1:+.4f} ({h.criticality})")
+print("normal form's unstable cycle 1 ms below T*: e_y amplitude", f"{1e3 * h.amplitude(-1e-3)[0]:.3f} mm")
+A, Bd = linear_parts(G, x, y, x_eq)
+print("rightmost roots at T*:", np.round(characteristic_roots(A, Bd, h.delay_s, count=4), 4))"""),
 ]
 
 NOTEBOOKS = {"gain_margins.ipynb": GAIN_MARGINS, "derivation.ipynb": DERIVATION,
