@@ -42,7 +42,7 @@ from analysis.nonlinear.arclength import round_fold
 from analysis.nonlinear.describing import DFPrediction, loop_response, predict_limit_cycle
 from analysis.nonlinear.hopf_delay import closed_loop_delay_field, delay_branch, delay_hopf, linear_parts
 from analysis.nonlinear.hopf import (PARAMETERS, HopfPoint, branch, configured, critical_pair, hopf_points,
-                                    parameter_value)
+                                    parameter_value, sign_changes)
 from analysis.nonlinear.orbits import PeriodicOrbit, shoot
 from analysis.nonlinear.poincare import MapOrbit, map_orbit
 from analysis.outputs import jsonable
@@ -559,10 +559,8 @@ def _delay_study(cfg: Config, label: str, values: np.ndarray, nominal: float, s:
     A, Bd = linear_parts(G, xs, ys, x0)
     br = delay_branch(A, Bd, values)
     hopf, notes = [], []
-    for k in range(len(values) - 1):
+    for k in sign_changes(br["re"]):
         a, b = br["re"][k], br["re"][k + 1]
-        if not (math.isfinite(a) and math.isfinite(b)) or a * b > 0 or a == b or b == 0.0:
-            continue  # (a root exactly on a grid value is taken once, from the interval on its left)
         lo, hi = float(values[k]), float(values[k + 1])
         guess = lo + (hi - lo) * a / (a - b)
         try:

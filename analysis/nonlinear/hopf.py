@@ -45,7 +45,7 @@ from analysis.model.closed_loop import ClosedLoop
 from analysis.model.gains import gain_names, gain_overrides, gain_vector
 
 __all__ = ["HopfPoint", "LyapunovCoefficient", "PARAMETERS", "branch", "configured", "critical_pair",
-           "criticality", "first_lyapunov", "hopf_points", "multilinear_forms", "normal_form_amplitude",
+           "criticality", "first_lyapunov", "hopf_points", "sign_changes", "multilinear_forms", "normal_form_amplitude",
            "parameter_value", "parametric_field"]
 
 #: Continuation parameters besides the gains (``K_ct``, ``K_soft``, ``K_head``, ``K_psi1`` ...): unit and meaning.
@@ -313,15 +313,22 @@ def hopf_at(cfg: Config, name: str, value: float) -> HopfPoint:
     return HopfPoint(name, float(value), lc.omega_rad_s, float(speed), lc.l1, lc.criticality, lc.q)
 
 
+def sign_changes(re: np.ndarray) -> list[int]:
+    """Indices ``k`` where ``re`` changes sign between ``re[k]`` and ``re[k + 1]`` (both finite). A value exactly 0
+    on the grid is counted once, from the interval that starts there (the last value: the interval that ends there).
+    """
+    last = len(re) - 2
+    return [k for k in range(len(re) - 1)
+            if math.isfinite(re[k]) and math.isfinite(re[k + 1]) and re[k] * re[k + 1] <= 0
+            and re[k] != re[k + 1] and (re[k + 1] != 0.0 or k == last)]
+
+
 def hopf_points(cfg: Config, name: str, values: np.ndarray, data: dict | None = None) -> list[HopfPoint]:
     """Hopf points of the branch over the grid ``values`` (sign changes of Re of the critical pair, refined)."""
     data = branch(cfg, name, values) if data is None else data
     vals, re = data["values"], data["re"]
     out = []
-    for k in range(len(vals) - 1):
-        a, b = re[k], re[k + 1]
-        if not (math.isfinite(a) and math.isfinite(b)) or a * b > 0 or a == b:
-            continue
+    for k in sign_changes(re):
         root = brentq(lambda v: _re(cfg, name, v), vals[k], vals[k + 1], xtol=1e-12, rtol=1e-12)
         out.append(hopf_at(cfg, name, root))
     return out
